@@ -1,0 +1,25 @@
+"""fhgraph: the fundamental matrix and plane homographies estimated jointly in a GTSAM factor graph.
+
+Every H_k is compatible with F by construction (H_k^T F skew-symmetric): F = [e2]_x A_F and
+H_k = A_F - e2 v_k^T (Chen and Suter, IEEE T-RO 2009).
+"""
+
+from . import geometry, metrics, simulate
+from ._errors import DegenerateError
+from ._estimate import estimate
+from ._solve import Status
+from .options import SolverOptions
+from .result import TwoViewResult
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DegenerateError",
+    "SolverOptions",
+    "Status",
+    "TwoViewResult",
+    "estimate",
+    "geometry",
+    "metrics",
+    "simulate",
+]

@@ -1,0 +1,104 @@
+"""Input checking: one place that turns misuse into ValueError/TypeError naming the argument."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+__all__ = ["as_rng", "check_points", "check_pair", "check_labels", "check_sigma", "check_choice"]
+
+
+def as_rng(rng) -> np.random.Generator:
+    """numpy Generator from a Generator, an int seed or None."""
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or isinstance(rng, (numbers.Integral, np.integer)):
+        return np.random.default_rng(rng)
+    raise TypeError(f"rng: expected a numpy.random.Generator, an int seed or None, got {type(rng).__name__}")
+
+
+def check_points(x, name: str) -> np.ndarray:
+    """(N, 2) float64 array from (N, 2) or OpenCV's (N, 1, 2), any real dtype; finite."""
+    if x is None or isinstance(x, (str, bytes)):
+        raise TypeError(f"{name}: expected an (N, 2) array of pixel coordinates, got {type(x).__name__}")
+    try:
+        a = np.asarray(x)
+    except Exception as exc:  # pragma: no cover - numpy raises for ragged input
+        raise TypeError(f"{name}: expected an (N, 2) array of pixel coordinates ({exc})") from None
+    if a.dtype == object or not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
+        raise TypeError(f"{name}: expected a numeric (N, 2) array, got dtype {a.dtype}")
+    if np.issubdtype(a.dtype, np.complexfloating):
+        raise TypeError(f"{name}: expected real coordinates, got dtype {a.dtype}")
+    if a.ndim == 3 and a.shape[1] == 1 and a.shape[2] == 2:
+        a = a[:, 0, :]
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise ValueError(f"{name}: expected shape (N, 2) or (N, 1, 2), got {a.shape}")
+    a = a.astype(np.float64)
+    if not np.all(np.isfinite(a)):
+        bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+        raise ValueError(f"{name}: expected finite coordinates, got NaN or inf in rows {bad[:10].tolist()}")
+    return a
+
+
+def check_pair(x1, x2) -> tuple[np.ndarray, np.ndarray]:
+    """Both point arrays checked, of one length N >= 1."""
+    a, b = check_points(x1, "x1"), check_points(x2, "x2")
+    if len(a) != len(b):
+        raise ValueError(f"x1 and x2: expected the same number of points, got {len(a)} and {len(b)}")
+    if len(a) == 0:
+        raise ValueError("x1, x2: expected at least one point match, got none")
+    return a, b
+
+
+def check_labels(labels, n: int) -> np.ndarray:
+    """(n,) int labels: -1 (no plane) or non-negative plane ids; integral floats accepted."""
+    if isinstance(labels, (str, bytes)) or not hasattr(labels, "__len__"):
+        raise TypeError(f"labels: expected an (N,) array of integers, got {type(labels).__name__}")
+    a = np.asarray(labels)
+    if a.dtype == object or a.dtype == bool or not np.issubdtype(a.dtype, np.number):
+        raise TypeError(f"labels: expected integers (-1 or plane ids >= 0), got dtype {a.dtype}")
+    if a.ndim != 1 or len(a) != n:
+        raise ValueError(f"labels: expected shape ({n},), one label per point, got {a.shape}")
+    if np.issubdtype(a.dtype, np.floating):
+        if not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
+            bad = a[~np.isfinite(a) | (a != np.round(a))]
+            raise ValueError(f"labels: expected integral values (-1 or plane ids >= 0), got {bad[:5].tolist()}")
+    a = a.astype(np.int64)
+    if np.any(a < -1):
+        raise ValueError(f"labels: expected -1 (no plane) or plane ids >= 0, got {np.unique(a[a < -1])[:5].tolist()}")
+    return a
+
+
+def check_sigma(sigma, name: str = "sigma", allow_estimate: bool = False):
+    """A positive finite number of pixels (or the string 'estimate' where allowed)."""
+    if isinstance(sigma, str):
+        if allow_estimate and sigma == "estimate":
+            return sigma
+        raise ValueError(f"{name}: expected a positive number of pixels"
+                         + (" or 'estimate'" if allow_estimate else "") + f", got {sigma!r}")
+    if isinstance(sigma, bool) or not isinstance(sigma, (numbers.Real, np.floating, np.integer)):
+        raise TypeError(f"{name}: expected a positive number of pixels, got {type(sigma).__name__}")
+    s = float(sigma)
+    if not np.isfinite(s) or s <= 0:
+        raise ValueError(f"{name}: expected a positive finite number of pixels, got {sigma!r}")
+    return s
+
+
+def check_choice(value, name: str, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name}: expected one of {', '.join(repr(c) for c in choices)}, got {value!r}")
+    return value
+
+
+def check_matrix3(M, name: str) -> np.ndarray:
+    """A finite (3, 3) float matrix that is not zero."""
+    try:
+        a = np.asarray(M, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name}: expected a (3, 3) numeric matrix, got {type(M).__name__}") from None
+    if a.shape != (3, 3):
+        raise ValueError(f"{name}: expected shape (3, 3), got {a.shape}")
+    if not np.all(np.isfinite(a)) or not np.any(a):
+        raise ValueError(f"{name}: expected a finite non-zero (3, 3) matrix")
+    return a

@@ -1,0 +1,239 @@
+"""``fhgraph.estimate``: F and plane homographies from labelled matches, jointly or separately."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _checks as chk
+from ._errors import DegenerateError
+from ._graph import PairProblem
+from ._solve import Status, solve
+from .geometry import (
+    algorithm1,
+    common_scale_transforms,
+    dlt_homography,
+    eight_point,
+    left_null_vector,
+    normalize_matrix,
+    normalize_vector,
+    reduced_to_full,
+    sampson_F,
+    sampson_H,
+    skew,
+    to_homogeneous,
+)
+from .options import SolverOptions, as_options
+from .result import TwoViewResult
+
+__all__ = ["estimate", "plane_parallax_F", "split_labels"]
+
+METHODS = ("joint", "separate", "linear")
+PARAMETERIZATIONS = ("reduced", "full")
+
+
+def split_labels(labels: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """(mask of points on no plane, sorted plane ids)."""
+    return labels < 0, sorted(int(k) for k in np.unique(labels[labels >= 0]))
+
+
+def plane_parallax_F(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """F = [e2]_x H from a plane's H and >= 2 points off that plane (H&Z Sec. 13.3, plane + parallax).
+
+    Each off-plane match gives a line x2 x (H x1) through e2; e2 is their least-squares meet.
+    """
+    lines = np.cross(to_homogeneous(x2), to_homogeneous(x1) @ H.T)
+    lines /= np.linalg.norm(lines, axis=1, keepdims=True)
+    _, _, Vt = np.linalg.svd(lines)
+    return normalize_matrix(skew(Vt[-1]) @ H)
+
+
+def _check_planes(x1, x2, labels, sigma):
+    off, ids = split_labels(labels)
+    for pid in ids:
+        m = labels == pid
+        n = int(m.sum())
+        if n < 4:
+            raise ValueError(f"labels: plane {pid} has {n} point(s); a plane needs at least 4 points")
+        for x, name in ((x1, "view 1"), (x2, "view 2")):
+            p = x[m] - x[m].mean(axis=0)
+            s = np.linalg.svd(p, compute_uv=False)
+            if s[1] / np.sqrt(n) <= sigma:
+                raise DegenerateError(
+                    f"plane {pid}: its {n} points are (nearly) collinear in {name} (RMS distance "
+                    f"{s[1] / np.sqrt(n):.3g} px to their best line, not more than sigma = {sigma:g} px), "
+                    "so its homography is not determined; label them -1 or add points that span the plane")
+    return off, ids
+
+
+def _check_determined(n_off: int, ids: list, n: int, method: str):
+    if not ids and n < 8:
+        raise ValueError(f"x1, x2: {n} point(s) on no plane; F needs at least 8 points when no plane is labelled")
+    if len(ids) == 1 and n_off < 2 and method != "linear":
+        raise DegenerateError(
+            f"all points but {n_off} lie on plane {ids[0]}: F is not determined (it needs at least 2 points "
+            "off the plane, or a second plane); the homography still is: use "
+            "fhgraph.estimate_homography(x1, x2) for it alone")
+
+
+def _initial_F(x1, x2, labels, ids, Hs, fallback_only=False):
+    """Best of the 8-point F and the plane-plus-parallax F of each plane, by the Sampson cost (14)."""
+    cands = []
+    if len(x1) >= 8 and not fallback_only:
+        cands.append(eight_point(x1, x2))
+    for pid, H in zip(ids, Hs):
+        other = labels != pid
+        if other.sum() >= 2:
+            cands.append(plane_parallax_F(H, x1[other], x2[other]))
+    if not cands:
+        raise DegenerateError("no epipole can be found: fewer than 8 points and no plane with 2 points off it")
+    costs = [float(np.sum(sampson_F(F, x1, x2))) for F in cands]
+    return cands[int(np.argmin(costs))]
+
+
+def _parse_initial(initial, ids):
+    """(F or None, {plane id: H}) from a warm start dict or a previous result."""
+    if initial is None:
+        return None, {}
+    if hasattr(initial, "F") and hasattr(initial, "H"):
+        initial = {"F": initial.F, "H": initial.H}
+    if not isinstance(initial, dict):
+        raise TypeError(f"initial: expected a dict with 'F' and/or 'H', a result, or None, got {type(initial).__name__}")
+    unknown = sorted(set(initial) - {"F", "H"})
+    if unknown:
+        raise ValueError(f"initial: unknown key(s) {unknown}; expected 'F' and/or 'H'")
+    F = initial.get("F")
+    if F is not None:
+        F = chk.check_matrix3(F, "initial['F']")
+    Hd = initial.get("H") or {}
+    if not isinstance(Hd, dict):
+        raise TypeError("initial['H']: expected a dict plane id -> (3, 3) H")
+    out = {}
+    for k, H in Hd.items():
+        if int(k) not in ids:
+            raise ValueError(f"initial['H']: plane {k} is not among the labelled planes {ids}")
+        out[int(k)] = chk.check_matrix3(H, f"initial['H'][{k}]")
+    return F, out
+
+
+def _cost_terms(F, Hs, ids, x1, x2, labels):
+    """Per-point residuals (pixels) and their cost (16), from pixel-frame F, H."""
+    res = np.zeros(len(x1))
+    off = labels < 0
+    if off.any():
+        res[off] = np.sqrt(sampson_F(F, x1[off], x2[off]))
+    for pid, H in zip(ids, Hs):
+        m = labels == pid
+        res[m] = np.sqrt(sampson_H(H, x1[m], x2[m]))
+    return res, float(np.sum(res**2))
+
+
+def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced",
+             initial=None, options=None, priors=None) -> TwoViewResult:
+    """Estimate F and the homography H_k of every labelled plane from point matches.
+
+    Args:
+        x1, x2: (N, 2) pixel coordinates in views 1 and 2 (OpenCV's (N, 1, 2) and float32 accepted);
+            row i of one matches row i of the other.
+        labels: (N,) integers: -1 = the point lies on no known plane, k >= 0 = on plane k (ids need
+            not be contiguous). ``None`` (automatic plane and outlier detection) is not available yet.
+        method: "joint" (the paper's SIMU: cost (16) over e2, R, v_k), "separate" (its LM: F by
+            Sampson LM on all points, each H_k by Sampson LM on its own points) or "linear" (its
+            NORM: normalized 8-point F with rank 2 enforced, normalized DLT for each H_k).
+        sigma: noise standard deviation in pixels (isotropic, per coordinate, both images).
+        parameterization: "reduced" (eqs. 7, 9: 9 + 3n parameters) or "full" (eqs. 3, 4: 12 + 3n);
+            only used by method="joint".
+        initial: optional warm start: {"F": (3, 3), "H": {plane id: (3, 3)}} (either part may be
+            missing; what is missing comes from the linear estimates), or a previous result.
+        options: :class:`SolverOptions` or a dict of its field names.
+        priors: optional list of priors (see :mod:`fhgraph.priors`), factors in the same graph.
+
+    Returns:
+        :class:`TwoViewResult`.
+
+    Raises:
+        ValueError / TypeError for misuse (naming the argument); :class:`DegenerateError` when the
+        data do not determine F or a plane's H.
+
+    The nonlinear refinement runs in a frame where each image is centred and both share one scale s
+    (Sampson errors scale by s^2, the minimizer is unchanged); results, costs and residuals are in
+    pixels. Points on a plane contribute only the homography term (15) (Appendix B).
+    """
+    x1, x2 = chk.check_pair(x1, x2)
+    method = chk.check_choice(method, "method", METHODS)
+    parameterization = chk.check_choice(parameterization, "parameterization", PARAMETERIZATIONS)
+    sigma = chk.check_sigma(sigma)
+    opts: SolverOptions = as_options(options)
+    if labels is None:
+        raise NotImplementedError(
+            "labels=None (automatic plane and outlier detection) is not available yet; pass labels "
+            "(-1 for every point to estimate F alone)")
+    labels = chk.check_labels(labels, len(x1))
+    off, ids = _check_planes(x1, x2, labels, sigma)
+    _check_determined(int(off.sum()), ids, len(x1), method)
+    priors = list(priors or [])
+    for p in priors:
+        if not hasattr(p, "factors"):
+            raise TypeError(f"priors: expected fhgraph prior objects, got {type(p).__name__}")
+    if priors and method == "linear":
+        raise ValueError("priors: the linear method takes no priors; use method='joint' or 'separate'")
+
+    F0, H0 = _parse_initial(initial, ids)
+    Hs_lin = [H0[pid] if pid in H0 else dlt_homography(x1[labels == pid], x2[labels == pid]) for pid in ids]
+    if method == "linear":
+        F_lin = eight_point(x1, x2) if len(x1) >= 8 else _initial_F(x1, x2, labels, ids, Hs_lin, True)
+        F_lin = normalize_matrix(F0) if F0 is not None else F_lin
+        return _linear_result(F_lin, Hs_lin, ids, x1, x2, labels, sigma)
+
+    if F0 is None:
+        F0 = eight_point(x1, x2) if method == "separate" and len(x1) >= 8 else \
+            _initial_F(x1, x2, labels, ids, Hs_lin)
+    T1, T2, s = common_scale_transforms(x1, x2)
+    iT1, iT2 = np.linalg.inv(T1), np.linalg.inv(T2)
+    x1n = (to_homogeneous(x1) @ T1.T)[:, :2]
+    x2n = (to_homogeneous(x2) @ T2.T)[:, :2]
+    Fn = iT2.T @ F0 @ iT1
+    Hn = [T2 @ H @ iT1 for H in Hs_lin]
+    if method == "joint":
+        e, j, R, vs = algorithm1(Fn / np.linalg.norm(Fn), [H / np.linalg.norm(H) for H in Hn])
+        params = {"e": e, "R": R, "v": vs}
+        if parameterization == "full":
+            A, vbars = reduced_to_full(e, R, vs, j)
+            params = {"e": e, "A": A, "v": vbars}
+    else:
+        e, j, R, _ = algorithm1(Fn / np.linalg.norm(Fn), [])
+        params = {"e": e, "R": R, "h": [(H / np.linalg.norm(H)).ravel() for H in Hn]}
+    problem = PairProblem(x1=x1n, x2=x2n, labels=labels, plane_ids=ids, sigma=sigma * s, method=method,
+                          parameterization=parameterization, j=j, gauge=params, priors=priors)
+    graph = problem.graph()
+    out = solve(graph, problem.values(params), opts)
+    final = problem.read(out.values)
+    prior_cost = 0.0
+    if priors:
+        pg = problem.graph(with_priors=False)
+        prior_cost = 2.0 * (graph.error(out.values) - pg.error(out.values)) * sigma**2
+
+    def to_pixels(p):
+        Fn_, Hn_ = problem.FH(p)
+        return normalize_matrix(T2.T @ Fn_ @ T1), [normalize_matrix(iT2 @ H @ T1) for H in Hn_]
+
+    F_init, H_init = to_pixels(params)
+    F, Hs = to_pixels(final)
+    _, initial_cost = _cost_terms(F_init, H_init, ids, x1, x2, labels)
+    residuals, final_cost = _cost_terms(F, Hs, ids, x1, x2, labels)
+    e2 = normalize_vector(left_null_vector(F))
+    state = {"problem": problem, "params": final, "T1": T1, "T2": T2, "s": s}
+    return TwoViewResult(
+        F=F, H=dict(zip(ids, Hs)), e2=e2, labels=labels, inliers=np.ones(len(x1), bool), residuals=residuals,
+        status=out.status, iterations=out.iterations, initial_cost=initial_cost, final_cost=final_cost,
+        cost_history=[2.0 * c * sigma**2 for c in out.history], method=method,
+        parameterization=parameterization if method == "joint" else "reduced", sigma=sigma,
+        prior_cost=prior_cost, _state=state)
+
+
+def _linear_result(F, Hs, ids, x1, x2, labels, sigma) -> TwoViewResult:
+    residuals, cost = _cost_terms(F, Hs, ids, x1, x2, labels)
+    return TwoViewResult(
+        F=F, H=dict(zip(ids, Hs)), e2=normalize_vector(left_null_vector(F)), labels=labels,
+        inliers=np.ones(len(x1), bool), residuals=residuals, status=Status.LINEAR, iterations=0,
+        initial_cost=cost, final_cost=cost, cost_history=[cost], method="linear", parameterization="reduced",
+        sigma=sigma, _state=None)

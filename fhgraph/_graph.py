@@ -1,0 +1,127 @@
+"""Graph building for one view pair: variables, factors and gauge, from picklable arrays.
+
+A :class:`PairProblem` holds the normalized points and the structure of an estimate; it builds the
+``gtsam.NonlinearFactorGraph`` and ``gtsam.Values`` for a parameter set, and reads parameters back.
+The solver uses it once; covariance queries rebuild the same graph at the solution.
+
+Parameter sets (dicts of numpy arrays, normalized frame):
+
+* joint, reduced: ``e`` (3,) unit e2, ``R`` (6,), ``v`` list of (3,) - F = [e]_x A_F, H_k = A_F - e v_k^T
+* joint, full:    ``e`` (3,), ``A`` (9,), ``v`` list of (3,) (vbar_k)
+* separate:       ``e``, ``R`` of an F alone (reduced form, no plane), ``h`` list of (9,) free H_k
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from . import factors as fac
+from .geometry import parameterization as par
+
+__all__ = ["PairProblem"]
+
+
+@dataclass
+class PairProblem:
+    x1: np.ndarray  # (N, 2) normalized
+    x2: np.ndarray
+    labels: np.ndarray  # (N,) -1 or plane id
+    plane_ids: list  # plane ids in position order
+    sigma: float  # noise sigma in the normalized frame (pixels * s)
+    method: str  # "joint" | "separate"
+    parameterization: str  # "reduced" | "full"
+    j: int
+    gauge: dict  # parameter set the gauge priors are anchored at
+    pair: int = 0
+    priors: list = field(default_factory=list)  # objects with .factors(problem) -> list of factors
+    weights: dict = field(default_factory=dict)  # optional per-point sqrt weights: "off" or plane position
+
+    @property
+    def keys(self) -> fac.Keys:
+        return fac.Keys(self.pair)
+
+    def model(self) -> fac.Model:
+        return fac.Model(self.keys, self.parameterization if self.method == "joint" else "reduced", self.j)
+
+    def masks(self):
+        off = self.labels < 0
+        return off, [self.labels == pid for pid in self.plane_ids]
+
+    # -- graph --------------------------------------------------------------------------------
+    def data_factors(self) -> list:
+        off, planes = self.masks()
+        model = self.model()
+        out = []
+        if self.method == "joint":
+            if off.any():
+                out.append(fac.epipolar_factor(model, self.x1[off], self.x2[off], self.sigma, self.weights.get("off")))
+            for k, m in enumerate(planes):
+                out.append(fac.homography_factor(model, k, self.x1[m], self.x2[m], self.sigma, self.weights.get(k)))
+        else:
+            out.append(fac.epipolar_factor(model, self.x1, self.x2, self.sigma, self.weights.get("all")))
+            for k, m in enumerate(planes):
+                out.append(fac.free_homography_factor(self.keys.h(k), self.x1[m], self.x2[m], self.sigma,
+                                                      self.weights.get(k)))
+        return out
+
+    def gauge_factors(self, direction=None) -> list:
+        g, keys = self.gauge, self.keys
+        if self.method == "joint" and self.parameterization == "full":
+            return [fac.full_gauge(keys, g["e"], g["A"], self.sigma)]
+        if self.method == "joint":
+            return [fac.reduced_gauge(keys, g["R"], g["v"], self.sigma, direction)]
+        out = [fac.reduced_gauge(keys, g["R"], [], self.sigma, direction)]
+        out += [fac.free_homography_gauge(keys.h(k), h, self.sigma) for k, h in enumerate(g["h"])]
+        return out
+
+    def graph(self, gauge_direction=None, with_priors: bool = True) -> gtsam.NonlinearFactorGraph:
+        graph = gtsam.NonlinearFactorGraph()
+        for f in self.data_factors() + self.gauge_factors(gauge_direction):
+            graph.add(f)
+        if with_priors:
+            for p in self.priors:
+                for f in p.factors(self):
+                    graph.add(f)
+        return graph
+
+    # -- values -------------------------------------------------------------------------------
+    def values(self, params: dict) -> gtsam.Values:
+        keys = self.keys
+        vals = gtsam.Values()
+        vals.insert(keys.e, gtsam.Unit3(np.asarray(params["e"], dtype=float)))
+        if "A" in params:
+            vals.insert(keys.A, np.asarray(params["A"], dtype=float))
+        else:
+            vals.insert(keys.R, np.asarray(params["R"], dtype=float))
+        for k, v in enumerate(params.get("v", [])):
+            vals.insert(keys.v(k), np.asarray(v, dtype=float))
+        for k, h in enumerate(params.get("h", [])):
+            vals.insert(keys.h(k), np.asarray(h, dtype=float).ravel())
+        return vals
+
+    def read(self, vals: gtsam.Values) -> dict:
+        keys = self.keys
+        out = {"e": vals.atUnit3(keys.e).point3()}
+        if self.method == "joint" and self.parameterization == "full":
+            out["A"] = vals.atVector(keys.A)
+        else:
+            out["R"] = vals.atVector(keys.R)
+        n = len(self.plane_ids)
+        if self.method == "joint":
+            out["v"] = [vals.atVector(keys.v(k)) for k in range(n)]
+        else:
+            out["h"] = [vals.atVector(keys.h(k)) for k in range(n)]
+        return out
+
+    def FH(self, params: dict):
+        """(F, [H_k]) in the normalized frame for a parameter set."""
+        e = np.asarray(params["e"])
+        if "A" in params:
+            return par.full_F(e, params["A"]), [par.full_H(e, params["A"], v) for v in params["v"]]
+        F = par.reduced_F(e, params["R"], self.j)
+        if "v" in params:
+            return F, [par.reduced_H(e, params["R"], v, self.j) for v in params["v"]]
+        return F, [np.asarray(h).reshape(3, 3) for h in params["h"]]

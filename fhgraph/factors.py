@@ -1,0 +1,219 @@
+"""The one place that builds GTSAM factors.
+
+Variables (keys from :class:`Keys`, never assembled by hand):
+
+* ``e``: the epipole e2 in view 2, a ``gtsam.Unit3`` (2-dof tangent space, basis ``Unit3.basis()``);
+* ``R``: the 2x3 matrix of eq. (7), a 6-vector (rows other than j, row-major) - reduced form;
+* ``A``: the 3x3 matrix of eqs. (3, 4), a 9-vector (row-major) - full form;
+* ``v(k)``: v_k of eq. (9) or vbar_k of eq. (3), a 3-vector, one per plane (by plane position k);
+* ``h(k)``: a free homography vec(H_k), a 9-vector - the separate ("LM") estimate of a plane.
+
+Factors are thin wrappers (``gtsam.CustomFactor``) around the batched numpy residuals of
+:mod:`fhgraph.geometry.sampson`; one factor holds all points of one kind (the points on no plane, or
+the points of one plane), its Jacobians are analytic and vectorized and only filled when GTSAM asks.
+All residuals are computed in the common-scale normalized frame (see
+:func:`fhgraph.geometry.common_scale_transforms`) with an isotropic noise model of sigma * s.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import gtsam
+import numpy as np
+
+from .geometry import parameterization as par
+from .geometry.sampson import epipolar_residuals, homography_residuals
+
+__all__ = [
+    "Keys",
+    "Model",
+    "epipolar_factor",
+    "homography_factor",
+    "free_homography_factor",
+    "linear_gauge_factor",
+    "reduced_gauge",
+    "full_gauge",
+    "free_homography_gauge",
+]
+
+
+class Keys:
+    """GTSAM keys of one view pair's variables (pair index ``pair`` for linked graphs)."""
+
+    def __init__(self, pair: int = 0):
+        self.pair = int(pair)
+        self.e = gtsam.symbol("e", self.pair)
+        self.R = gtsam.symbol("r", self.pair)
+        self.A = gtsam.symbol("a", self.pair)
+
+    def v(self, k: int) -> int:
+        """Key of v_k (reduced) or vbar_k (full) for the plane at position k."""
+        return gtsam.symbol("v", self.pair * 100_000 + int(k))
+
+    def h(self, k: int) -> int:
+        """Key of the free homography of the plane at position k (separate estimates)."""
+        return gtsam.symbol("h", self.pair * 100_000 + int(k))
+
+
+class Model:
+    """F and H_k of one pair from GTSAM values, with Jacobians in each variable's tangent space."""
+
+    def __init__(self, keys: Keys, parameterization: str, j: int):
+        self.keys = keys
+        self.full = parameterization == "full"
+        self.j = int(j)
+        self.mkey = keys.A if self.full else keys.R
+
+    def F_keys(self) -> list[int]:
+        return [self.keys.e, self.mkey]
+
+    def H_keys(self, k: int) -> list[int]:
+        return [self.keys.e, self.mkey, self.keys.v(k)]
+
+    def F(self, values: gtsam.Values, jac: bool):
+        u = values.atUnit3(self.keys.e)
+        e = u.point3()
+        M = values.atVector(self.mkey)
+        if self.full:
+            A = M.reshape(3, 3)
+            F = par.skew(e) @ A
+            if not jac:
+                return F, None
+            return F, [par._dF_de(A) @ u.basis(), np.kron(par.skew(e), np.eye(3))]
+        A = par.embed_R(M, self.j)
+        F = par.skew(e) @ A
+        if not jac:
+            return F, None
+        return F, [par._dF_de(A) @ u.basis(), np.kron(par.skew(e), np.eye(3)) @ par._selection(self.j)]
+
+    def H(self, values: gtsam.Values, k: int, jac: bool):
+        u = values.atUnit3(self.keys.e)
+        e = u.point3()
+        M = values.atVector(self.mkey)
+        v = values.atVector(self.keys.v(k))
+        A = M.reshape(3, 3) if self.full else par.embed_R(M, self.j)
+        H = A - np.outer(e, v)
+        if not jac:
+            return H, None
+        dA = np.eye(9) if self.full else par._selection(self.j)
+        return H, [par._dH_de(v) @ u.basis(), dA, par._dH_dv(e)]
+
+
+def _epipolar_error(model: Model, x1, x2, weights, this, values, H):
+    want = H is not None
+    F, dF = model.F(values, want)
+    if not want:
+        r = epipolar_residuals(F, x1, x2)
+        return r if weights is None else r * weights
+    r, Jr = epipolar_residuals(F, x1, x2, jacobian=True)
+    if weights is not None:
+        r = r * weights
+        Jr = Jr * weights[:, None]
+    for i, D in enumerate(dF):
+        H[i] = Jr @ D
+    return r
+
+
+def _homography_error(evaluate, x1, x2, weights, this, values, H):
+    want = H is not None
+    Hm, dH = evaluate(values, want)
+    if not want:
+        r = homography_residuals(Hm, x1, x2)
+        return (r if weights is None else r * weights[:, None]).ravel()
+    r, Jr = homography_residuals(Hm, x1, x2, jacobian=True)
+    if weights is not None:
+        r = r * weights[:, None]
+        Jr = Jr * weights[:, None, None]
+    Jr = Jr.reshape(-1, 9)
+    for i, D in enumerate(dH):
+        H[i] = Jr @ D
+    return r.ravel()
+
+
+def epipolar_factor(model: Model, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
+    """Sampson epipolar residuals (14) of all (N, 2) points x1, x2 (normalized frame), one factor.
+
+    ``weights`` (N,) multiplies each point's residual (square roots of IRLS weights); it is read at
+    every evaluation, so it may be updated in place between solves.
+    """
+    noise = gtsam.noiseModel.Isotropic.Sigma(len(x1), sigma)
+    return gtsam.CustomFactor(noise, model.F_keys(), partial(_epipolar_error, model, x1, x2, weights))
+
+
+def homography_factor(model: Model, k: int, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
+    """Sampson homography residuals (15) of the points of plane k (position), 2 rows per point."""
+    noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(x1), sigma)
+    ev = partial(model.H, k=k)
+
+    def evaluate(values, want):
+        return ev(values, jac=want)
+
+    return gtsam.CustomFactor(noise, model.H_keys(k), partial(_homography_error, evaluate, x1, x2, weights))
+
+
+def free_homography_factor(key: int, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
+    """Sampson residuals (15) of a free homography vec(H) (9-vector variable ``key``)."""
+    noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(x1), sigma)
+    eye = [np.eye(9)]
+
+    def evaluate(values, want):
+        return values.atVector(key).reshape(3, 3), (eye if want else None)
+
+    return gtsam.CustomFactor(noise, [key], partial(_homography_error, evaluate, x1, x2, weights))
+
+
+def _linear_error(blocks, d, this, values, H):
+    r = -d.copy()
+    for key, C in blocks:
+        r += C @ values.atVector(key)
+    if H is not None:
+        for i, (_, C) in enumerate(blocks):
+            H[i] = C
+    return r
+
+
+def linear_gauge_factor(blocks: list[tuple[int, np.ndarray]], d: np.ndarray, sigma: float):
+    """Gauge prior sum_b C_b theta_b = d on vector variables, with noise sigma per row.
+
+    With exactly one row per gauge freedom and rows not orthogonal to the gauge directions, the value
+    of sigma does not change the minimizer of the data terms, nor the covariance of anything that
+    does not depend on the gauge (F, H_k, e2, transferred points): the data cannot tell points of a
+    gauge orbit apart, so the prior only picks one of them. (A ``noiseModel.Constrained`` row was
+    measured to give wrong marginals in gtsam 4.3 for multi-dimensional variables, so a Gaussian row
+    with a sigma comparable to the data's is used.)
+    """
+    d = np.atleast_1d(np.asarray(d, dtype=float))
+    noise = gtsam.noiseModel.Isotropic.Sigma(len(d), sigma)
+    blocks = [(k, np.atleast_2d(np.asarray(C, dtype=float))) for k, C in blocks]
+    return gtsam.CustomFactor(noise, [k for k, _ in blocks], partial(_linear_error, blocks, d))
+
+
+def reduced_gauge(keys: Keys, R0: np.ndarray, v0: list[np.ndarray], sigma: float, direction=None):
+    """Fix the one gauge of the reduced form with e2 on the sphere: (R, v_k) -> (s R, s v_k).
+
+    One row c^T (R, v_1, ..., v_n) = c^T theta_0 with c = theta_0 / |theta_0| by default (any
+    ``direction`` c with c^T theta_0 != 0 fixes the same gauge; tests use that).
+    """
+    theta0 = np.concatenate([np.asarray(R0)] + [np.asarray(v) for v in v0])
+    c = theta0 / np.linalg.norm(theta0) if direction is None else np.asarray(direction, dtype=float)
+    blocks = [(keys.R, c[:6])] + [(keys.v(k), c[6 + 3 * k: 9 + 3 * k]) for k in range(len(v0))]
+    return linear_gauge_factor(blocks, np.array([c @ theta0]), sigma)
+
+
+def full_gauge(keys: Keys, e0: np.ndarray, A0: np.ndarray, sigma: float):
+    """Fix the four gauges of the full form with e2 on the sphere: eta of eq. (6) and the scale.
+
+    Rows: e0^T A = e0^T A0 (3 rows, the eta-shift A -> A + e2 eta^T, vbar -> vbar + eta) and
+    vec(A0)^T vec(A) = |A0|^2 (1 row, the scale (A, vbar) -> (s A, s vbar)); e0, A0 the initial values.
+    """
+    A0 = np.asarray(A0).reshape(3, 3)
+    C = np.vstack([np.kron(e0.reshape(1, 3), np.eye(3)), A0.ravel() / np.linalg.norm(A0)])
+    return linear_gauge_factor([(keys.A, C)], C @ A0.ravel(), sigma)
+
+
+def free_homography_gauge(key: int, h0: np.ndarray, sigma: float):
+    """Fix the scale of a free homography: h0^T h = |h0|^2 (one row, h0 normalized)."""
+    c = np.asarray(h0, dtype=float).ravel()
+    c = c / np.linalg.norm(c)
+    return linear_gauge_factor([(key, c[None, :])], np.array([c @ np.asarray(h0).ravel()]), sigma)

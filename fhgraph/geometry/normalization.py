@@ -1,0 +1,68 @@
+"""Coordinate normalization and the sign/scale convention for 3x3 matrices.
+
+Two kinds of normalization are used, and they must not be confused:
+
+* :func:`hartley_transform` - Hartley's per-image similarity (centroid to the origin, mean distance
+  sqrt(2)), for the *linear* methods (normalized 8-point, normalized DLT; H&Z Sec. 4.4.4, 11.2).
+* :func:`common_scale_transforms` - a translation per image and **one common scale** for both images,
+  for the nonlinear (Sampson) refinement. Under such a pair of similarities the Sampson errors (14)
+  and (15) of every model scale by s^2, so the minimizer is unchanged; per-image scales would change it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "to_homogeneous",
+    "hartley_transform",
+    "common_scale_transforms",
+    "normalize_matrix",
+    "normalize_vector",
+]
+
+
+def to_homogeneous(x: np.ndarray) -> np.ndarray:
+    """(N, 2) inhomogeneous points -> (N, 3) with a last coordinate of 1."""
+    return np.column_stack([x, np.ones(len(x))])
+
+
+def hartley_transform(x: np.ndarray) -> np.ndarray:
+    """Hartley's normalizing similarity T (3, 3) for (N, 2) points: T x has centroid 0, mean norm sqrt(2)."""
+    c = x.mean(axis=0)
+    d = np.sqrt(((x - c) ** 2).sum(axis=1)).mean()
+    s = np.sqrt(2.0) / d if d > 0 else 1.0
+    return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
+
+
+def common_scale_transforms(x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Similarities T1, T2 (3, 3) that centre each image's points and share one scale s.
+
+    s = sqrt(2) / (mean distance of the points of both images to their own centroid). Returns
+    (T1, T2, s). Sampson errors computed in the normalized frames equal s^2 times those in pixels.
+    """
+    c1, c2 = x1.mean(axis=0), x2.mean(axis=0)
+    d = 0.5 * (np.sqrt(((x1 - c1) ** 2).sum(axis=1)).mean() + np.sqrt(((x2 - c2) ** 2).sum(axis=1)).mean())
+    s = float(np.sqrt(2.0) / d) if d > 0 else 1.0
+    T1 = np.array([[s, 0.0, -s * c1[0]], [0.0, s, -s * c1[1]], [0.0, 0.0, 1.0]])
+    T2 = np.array([[s, 0.0, -s * c2[0]], [0.0, s, -s * c2[1]], [0.0, 0.0, 1.0]])
+    return T1, T2, s
+
+
+def normalize_matrix(M: np.ndarray) -> np.ndarray:
+    """Scale M to unit Frobenius norm with its entry of largest magnitude positive (F and H convention)."""
+    M = np.asarray(M, dtype=float)
+    M = M / np.linalg.norm(M)
+    flat = M.ravel()
+    if flat[np.argmax(np.abs(flat))] < 0:
+        M = -M
+    return M
+
+
+def normalize_vector(v: np.ndarray) -> np.ndarray:
+    """Unit vector with its entry of largest magnitude positive (the convention for e2)."""
+    v = np.asarray(v, dtype=float)
+    v = v / np.linalg.norm(v)
+    if v[np.argmax(np.abs(v))] < 0:
+        v = -v
+    return v

@@ -1,0 +1,59 @@
+"""Option dataclasses. Unknown option names are an error, never ignored."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+__all__ = ["SolverOptions", "as_options"]
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Levenberg-Marquardt settings (passed to ``gtsam.LevenbergMarquardtParams``).
+
+    Attributes:
+        max_iterations: iteration limit of LM.
+        relative_tolerance: stop when the cost decreases by less than this fraction.
+        absolute_tolerance: stop when the cost decreases by less than this (GTSAM units: half the
+            sum of squared whitened residuals, i.e. cost / (2 sigma^2)).
+        error_tolerance: stop when the GTSAM cost falls below this.
+        lambda_initial, lambda_factor, lambda_lower_bound, lambda_upper_bound: LM damping schedule.
+        diagonal_damping: damp with the diagonal of the Hessian (Marquardt) instead of the identity.
+    """
+
+    max_iterations: int = 100
+    relative_tolerance: float = 1e-10
+    absolute_tolerance: float = 1e-12
+    error_tolerance: float = 0.0
+    lambda_initial: float = 1e-5
+    lambda_factor: float = 10.0
+    lambda_lower_bound: float = 0.0
+    lambda_upper_bound: float = 1e10
+    diagonal_damping: bool = False
+
+    def __post_init__(self):
+        if not isinstance(self.max_iterations, int) or isinstance(self.max_iterations, bool) or self.max_iterations < 1:
+            raise ValueError(f"max_iterations: expected a positive integer, got {self.max_iterations!r}")
+        for name in ("relative_tolerance", "absolute_tolerance", "error_tolerance", "lambda_initial",
+                     "lambda_lower_bound", "lambda_upper_bound"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not val >= 0:
+                raise ValueError(f"{name}: expected a non-negative number, got {val!r}")
+        if not isinstance(self.lambda_factor, (int, float)) or not self.lambda_factor > 1:
+            raise ValueError(f"lambda_factor: expected a number > 1, got {self.lambda_factor!r}")
+
+
+def as_options(options, cls=SolverOptions):
+    """``options`` as a ``cls``: None (defaults), an instance, or a dict of field names."""
+    if options is None:
+        return cls()
+    if isinstance(options, cls):
+        return options
+    if isinstance(options, dict):
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(options) - names)
+        if unknown:
+            raise ValueError(f"options: unknown option name(s) {unknown}; expected some of {sorted(names)}")
+        return cls(**options)
+    raise TypeError(f"options: expected {cls.__name__}, a dict or None, got {type(options).__name__}")

@@ -1,0 +1,73 @@
+"""The result of a two-view estimate."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._solve import Status
+
+__all__ = ["TwoViewResult"]
+
+
+@dataclass
+class TwoViewResult:
+    """F, the plane homographies and how the estimate went.
+
+    Attributes:
+        F: (3, 3), x2^T F x1 = 0 in pixels, unit Frobenius norm, entry of largest magnitude positive.
+        H: dict plane id -> (3, 3), x2 ~ H x1 in pixels, normalized like F.
+        e2: (3,) epipole in view 2, homogeneous unit vector (F^T e2 = 0), largest entry positive.
+        labels: (N,) plane id per point, -1 = on no plane.
+        inliers: (N,) bool, all True when labels were given.
+        residuals: (N,) pixels: the Sampson distance of the term each point contributes to (16),
+            sqrt of (14) for points on no plane and of (15) for points on a plane.
+        status: :class:`Status`.
+        iterations: LM iterations.
+        initial_cost, final_cost: sum of (14) over points on no plane plus sum of (15) over plane
+            points, pixels squared (not halved), at the initial values and at the estimate.
+        cost_history: the optimized objective after each iteration (initial first), pixels squared;
+            it includes prior terms; for "separate" it is the sum of the separate objectives (F on
+            all points plus each H on its plane).
+        prior_cost: the priors' part of the objective at the estimate (sum of squared whitened
+            residuals times sigma^2, pixels squared), reported apart from final_cost.
+        method, parameterization, sigma: as estimated (sigma in pixels).
+    """
+
+    F: np.ndarray
+    H: dict
+    e2: np.ndarray
+    labels: np.ndarray
+    inliers: np.ndarray
+    residuals: np.ndarray
+    status: Status
+    iterations: int
+    initial_cost: float
+    final_cost: float
+    cost_history: list
+    method: str
+    parameterization: str
+    sigma: float
+    prior_cost: float = 0.0
+    _state: dict = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict: matrices as nested lists, plane ids as strings."""
+        return {
+            "F": self.F.tolist(),
+            "H": {str(k): v.tolist() for k, v in self.H.items()},
+            "e2": self.e2.tolist(),
+            "labels": self.labels.tolist(),
+            "inliers": self.inliers.tolist(),
+            "residuals": self.residuals.tolist(),
+            "status": str(self.status),
+            "iterations": int(self.iterations),
+            "initial_cost": float(self.initial_cost),
+            "final_cost": float(self.final_cost),
+            "cost_history": [float(c) for c in self.cost_history],
+            "prior_cost": float(self.prior_cost),
+            "method": self.method,
+            "parameterization": self.parameterization,
+            "sigma": float(self.sigma),
+        }

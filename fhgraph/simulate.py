@@ -1,0 +1,186 @@
+"""Synthetic two-view scenes following the paper's simulation protocol (Sec. III-A).
+
+The concrete protocol used by fhgraph's checks:
+
+* camera 1 at distance 10 from the origin in a random direction, looking at the origin with its aim
+  jittered by N(0, 0.5^2) per axis; camera 2 displaced from camera 1 by N(0, 3^2) per axis and also
+  looking at the origin (``motion="general"``), or with camera 1's orientation and displaced along
+  camera 1's x axis by 3 units (``motion="sideways"``: the epipole is at infinity);
+* each plane a 4x4 square patch centred uniformly in [-2, 2]^3 whose normal is within 70 degrees of
+  the directions to both camera centres, with ``points_per_plane`` points uniform on it;
+* ``off_plane_points`` points uniform in [-3, 3]^3;
+* every point at least 1 unit in front of both cameras (scenes are redrawn until this holds);
+* one focal length for both cameras (principal point 0) such that all points fall in [-256, 256]^2;
+* i.i.d. N(0, sigma^2) noise on both coordinates of every point in both images.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._checks import as_rng
+from .geometry import fundamental_from_cameras, homography_from_plane, project
+
+__all__ = ["Scene", "simulate"]
+
+
+@dataclass
+class Scene:
+    """A synthetic two-view scene.
+
+    x1, x2: (N, 2) noisy pixel coordinates; x1_true, x2_true: (N, 2) noise-free ones; labels: (N,)
+    plane id per point (-1 = on no plane); F: (3, 3) true F (x2^T F x1 = 0, unit norm); H: dict plane
+    id -> (3, 3) true H; P1, P2: (3, 4) cameras; X: (N, 3) world points; planes: dict plane id ->
+    (4,) plane pi (pi^T [X; 1] = 0); sigma: noise standard deviation in pixels; image_size: (W, H)
+    of the [-256, 256]^2 image window.
+    """
+
+    x1: np.ndarray
+    x2: np.ndarray
+    x1_true: np.ndarray
+    x2_true: np.ndarray
+    labels: np.ndarray
+    F: np.ndarray
+    H: dict
+    P1: np.ndarray
+    P2: np.ndarray
+    X: np.ndarray
+    planes: dict
+    sigma: float
+    image_size: tuple = field(default=(512, 512))
+
+    def with_noise(self, sigma: float, rng=None) -> "Scene":
+        """The same scene with fresh noise of standard deviation sigma (pixels)."""
+        rng = as_rng(rng)
+        return Scene(
+            x1=self.x1_true + sigma * rng.standard_normal(self.x1_true.shape),
+            x2=self.x2_true + sigma * rng.standard_normal(self.x2_true.shape),
+            x1_true=self.x1_true,
+            x2_true=self.x2_true,
+            labels=self.labels,
+            F=self.F,
+            H=self.H,
+            P1=self.P1,
+            P2=self.P2,
+            X=self.X,
+            planes=self.planes,
+            sigma=float(sigma),
+            image_size=self.image_size,
+        )
+
+
+def _look_at(C: np.ndarray, target: np.ndarray) -> np.ndarray:
+    z = target - C
+    z = z / np.linalg.norm(z)
+    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(up, z)
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.vstack([x, y, z])
+
+
+def _unit(rng: np.random.Generator) -> np.ndarray:
+    v = rng.standard_normal(3)
+    return v / np.linalg.norm(v)
+
+
+def _depths(Rot: np.ndarray, C: np.ndarray, X: np.ndarray) -> np.ndarray:
+    return (X - C) @ Rot[2]
+
+
+def simulate(
+    n_planes: int = 1,
+    *,
+    sigma: float = 1.0,
+    points_per_plane: int = 20,
+    off_plane_points: int = 20,
+    motion: str = "general",
+    rng=None,
+) -> Scene:
+    """Draw a scene of ``n_planes`` planes (see the module docstring for the protocol).
+
+    Args:
+        n_planes: number of planes (>= 0).
+        sigma: noise standard deviation in pixels, per coordinate, both images.
+        points_per_plane: points on each plane.
+        off_plane_points: points on no plane (uniform in [-3, 3]^3).
+        motion: "general" or "sideways" (camera 2 translated along camera 1's x axis: epipole at
+            infinity).
+        rng: numpy Generator, seed or None.
+    """
+    if motion not in ("general", "sideways"):
+        raise ValueError(f"motion: expected 'general' or 'sideways', got {motion!r}")
+    for name, val in (("n_planes", n_planes), ("points_per_plane", points_per_plane),
+                      ("off_plane_points", off_plane_points)):
+        if not isinstance(val, (int, np.integer)) or val < 0:
+            raise ValueError(f"{name}: expected a non-negative integer, got {val!r}")
+    if not np.isfinite(sigma) or sigma < 0:
+        raise ValueError(f"sigma: expected a finite non-negative number of pixels, got {sigma!r}")
+    rng = as_rng(rng)
+    cos70 = np.cos(np.deg2rad(70.0))
+    for _ in range(10_000):
+        C1 = 10.0 * _unit(rng)
+        R1 = _look_at(C1, 0.5 * rng.standard_normal(3))
+        if motion == "general":
+            C2 = C1 + 3.0 * rng.standard_normal(3)
+            if np.linalg.norm(C2) < 4.0:
+                continue
+            R2 = _look_at(C2, np.zeros(3))
+        else:
+            C2 = C1 + 3.0 * R1[0]
+            R2 = R1
+        pts, labs, planes = [], [], {}
+        ok = True
+        for k in range(n_planes):
+            c = rng.uniform(-2.0, 2.0, 3)
+            for _ in range(1000):
+                n = _unit(rng)
+                d1, d2 = C1 - c, C2 - c
+                if (abs(n @ d1) / np.linalg.norm(d1) >= cos70 and abs(n @ d2) / np.linalg.norm(d2) >= cos70):
+                    break
+            else:
+                ok = False
+                break
+            a = np.cross(n, _unit(rng))
+            a /= np.linalg.norm(a)
+            b = np.cross(n, a)
+            st = rng.uniform(-2.0, 2.0, (points_per_plane, 2))
+            pts.append(c + st[:, :1] * a + st[:, 1:] * b)
+            labs.append(np.full(points_per_plane, k))
+            planes[k] = np.append(n, -n @ c)
+        if not ok:
+            continue
+        pts.append(rng.uniform(-3.0, 3.0, (off_plane_points, 3)))
+        labs.append(np.full(off_plane_points, -1))
+        X = np.vstack(pts)
+        if min(_depths(R1, C1, X).min(), _depths(R2, C2, X).min()) < 1.0:
+            continue
+        break
+    else:  # pragma: no cover - the protocol practically never fails 10,000 times
+        raise RuntimeError("simulate: could not draw a valid scene")
+    labels = np.concatenate(labs).astype(int)
+    P1 = R1 @ np.hstack([np.eye(3), -C1[:, None]])
+    P2 = R2 @ np.hstack([np.eye(3), -C2[:, None]])
+    u1, u2 = project(P1, X), project(P2, X)
+    f = 256.0 / max(np.abs(u1).max(), np.abs(u2).max())
+    K = np.diag([f, f, 1.0])
+    P1, P2 = K @ P1, K @ P2
+    x1t, x2t = project(P1, X), project(P2, X)
+    F = fundamental_from_cameras(P1, P2)
+    H = {k: homography_from_plane(P1, P2, pi) for k, pi in planes.items()}
+    return Scene(
+        x1=x1t + sigma * rng.standard_normal(x1t.shape),
+        x2=x2t + sigma * rng.standard_normal(x2t.shape),
+        x1_true=x1t,
+        x2_true=x2t,
+        labels=labels,
+        F=F,
+        H=H,
+        P1=P1,
+        P2=P2,
+        X=X,
+        planes=planes,
+        sigma=float(sigma),
+    )

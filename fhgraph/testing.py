@@ -1,0 +1,57 @@
+"""Jacobian checker for GTSAM factors: central differences through ``retract``.
+
+Like GTSAM's ``numerical_derivative.py`` and Theseus' ``check_jacobians``: every variable of the
+factor is perturbed along each direction of its tangent space (``Unit3.retract`` for the epipole,
+plain addition for vectors) and the whitened error is differenced centrally.
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+__all__ = ["numerical_jacobians", "analytic_jacobians", "max_jacobian_error"]
+
+
+def _perturbed(values: gtsam.Values, key: int, delta: np.ndarray) -> gtsam.Values:
+    out = gtsam.Values(values)
+    try:
+        u = values.atUnit3(key)
+    except RuntimeError:
+        out.update(key, values.atVector(key) + delta)
+    else:
+        out.update(key, u.retract(delta))
+    return out
+
+
+def _dim(values: gtsam.Values, key: int) -> int:
+    try:
+        values.atUnit3(key)
+        return 2
+    except RuntimeError:
+        return len(values.atVector(key))
+
+
+def numerical_jacobians(factor, values: gtsam.Values, eps: float = 1e-6) -> np.ndarray:
+    """(m, sum of tangent dims) central-difference Jacobian of ``factor.whitenedError``."""
+    cols = []
+    for key in factor.keys():
+        for d in range(_dim(values, key)):
+            delta = np.zeros(_dim(values, key))
+            delta[d] = eps
+            plus = factor.whitenedError(_perturbed(values, key, delta))
+            minus = factor.whitenedError(_perturbed(values, key, -delta))
+            cols.append((plus - minus) / (2 * eps))
+    return np.column_stack(cols)
+
+
+def analytic_jacobians(factor, values: gtsam.Values) -> np.ndarray:
+    """(m, sum of tangent dims) whitened Jacobian of the factor's own linearization."""
+    A, _ = factor.linearize(values).jacobian()
+    return A
+
+
+def max_jacobian_error(factor, values: gtsam.Values, eps: float = 1e-6) -> float:
+    """max |analytic - numerical| / (1 + max |analytic|) over all entries."""
+    Ja, Jn = analytic_jacobians(factor, values), numerical_jacobians(factor, values, eps)
+    return float(np.max(np.abs(Ja - Jn)) / (1.0 + np.max(np.abs(Ja))))

@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+
+from fhgraph.geometry import common_scale_transforms, to_homogeneous
+from fhgraph.geometry.sampson import epipolar_residuals, homography_residuals, sampson_F, sampson_H
+
+
+def central(fun, M, eps=1e-7):
+    cols = []
+    for i in range(9):
+        d = np.zeros(9)
+        d[i] = eps
+        cols.append((fun((M.ravel() + d).reshape(3, 3)) - fun((M.ravel() - d).reshape(3, 3))) / (2 * eps))
+    return np.stack(cols, axis=-1)
+
+
+def test_epipolar_jacobian_matches_central_differences(rng):
+    F = rng.normal(size=(3, 3))
+    x1, x2 = rng.normal(size=(20, 2)), rng.normal(size=(20, 2))
+    _, J = epipolar_residuals(F, x1, x2, jacobian=True)
+    Jn = central(lambda M: epipolar_residuals(M, x1, x2), F)
+    np.testing.assert_allclose(J, Jn, rtol=1e-6, atol=1e-7)
+
+
+def test_homography_jacobian_matches_central_differences(rng):
+    H = rng.normal(size=(3, 3)) + 3 * np.eye(3)
+    x1, x2 = rng.normal(size=(20, 2)), rng.normal(size=(20, 2))
+    _, J = homography_residuals(H, x1, x2, jacobian=True)
+    Jn = central(lambda M: homography_residuals(M, x1, x2), H)
+    np.testing.assert_allclose(J, Jn, rtol=1e-6, atol=1e-7)
+
+
+def test_epipolar_sampson_is_eq14(rng):
+    F = rng.normal(size=(3, 3))
+    x1, x2 = rng.normal(size=(5, 2)), rng.normal(size=(5, 2))
+    for a, b, s in zip(x1, x2, sampson_F(F, x1, x2)):
+        p, q = np.append(a, 1), np.append(b, 1)
+        l2, l1 = F @ p, F.T @ q
+        assert s == pytest.approx((q @ F @ p) ** 2 / (l2[0] ** 2 + l2[1] ** 2 + l1[0] ** 2 + l1[1] ** 2), rel=1e-12)
+
+
+def test_homography_sampson_is_eq15_with_numerical_J(rng):
+    """eps^T (J J^T)^-1 eps with J differenced numerically: an independent route to (15)."""
+    H = rng.normal(size=(3, 3)) + 3 * np.eye(3)
+    x1, x2 = rng.normal(size=(6, 2)), rng.normal(size=(6, 2))
+
+    def eps(c):
+        p, q = np.append(c[:2], 1), np.append(c[2:], 1)
+        Sx = np.array([[0, -1, q[1]], [1, 0, -q[0]]])  # first two rows of [x2]_x
+        return Sx @ H @ p
+
+    for a, b, s in zip(x1, x2, sampson_H(H, x1, x2)):
+        c = np.concatenate([a, b])
+        J = np.column_stack([(eps(c + d) - eps(c - d)) / 2e-6 for d in 1e-6 * np.eye(4)])
+        e = eps(c)
+        assert s == pytest.approx(e @ np.linalg.solve(J @ J.T, e), rel=1e-7)
+
+
+def test_common_scale_normalization_scales_sampson_by_s_squared(rng):
+    F = rng.normal(size=(3, 3))
+    H = rng.normal(size=(3, 3)) + 3 * np.eye(3)
+    x1, x2 = 100 * rng.normal(size=(30, 2)) + 300, 80 * rng.normal(size=(30, 2)) + 200
+    T1, T2, s = common_scale_transforms(x1, x2)
+    y1, y2 = (to_homogeneous(x1) @ T1.T)[:, :2], (to_homogeneous(x2) @ T2.T)[:, :2]
+    Fn = np.linalg.inv(T2).T @ F @ np.linalg.inv(T1)
+    Hn = T2 @ H @ np.linalg.inv(T1)
+    np.testing.assert_allclose(sampson_F(Fn, y1, y2), s**2 * sampson_F(F, x1, x2), rtol=1e-9)
+    np.testing.assert_allclose(sampson_H(Hn, y1, y2), s**2 * sampson_H(H, x1, x2), rtol=1e-9)
+
+
+def test_different_scales_per_image_change_sampson_ratio(rng):
+    """Why the refinement may not use Hartley's per-image scales: the errors stop scaling uniformly."""
+    F = rng.normal(size=(3, 3))
+    x1, x2 = rng.normal(size=(30, 2)), rng.normal(size=(30, 2))
+    S1, S2 = np.diag([2.0, 2.0, 1.0]), np.diag([5.0, 5.0, 1.0])
+    Fn = np.linalg.inv(S2).T @ F @ np.linalg.inv(S1)
+    ratio = sampson_F(Fn, 2 * x1, 5 * x2) / sampson_F(F, x1, x2)
+    assert ratio.max() / ratio.min() > 1.5

@@ -1,0 +1,78 @@
+import gtsam
+import numpy as np
+import pytest
+
+from fhgraph import factors as fac
+from fhgraph.testing import max_jacobian_error
+
+
+def values(rng, parameterization, n_planes=2, free=False):
+    keys = fac.Keys(3)
+    v = gtsam.Values()
+    v.insert(keys.e, gtsam.Unit3(rng.normal(size=3)))
+    if parameterization == "full":
+        v.insert(keys.A, rng.normal(size=9))
+    else:
+        v.insert(keys.R, rng.normal(size=6))
+    for k in range(n_planes):
+        v.insert(keys.v(k), rng.normal(size=3))
+        if free:
+            v.insert(keys.h(k), rng.normal(size=9) + np.eye(3).ravel())
+    return keys, v
+
+
+@pytest.mark.parametrize("parameterization", ["reduced", "full"])
+@pytest.mark.parametrize("j", [0, 2])
+def test_every_data_factor_jacobian_matches_central_differences(rng, parameterization, j):
+    keys, v = values(rng, parameterization, free=True)
+    model = fac.Model(keys, parameterization, j)
+    x1, x2 = rng.normal(size=(15, 2)), rng.normal(size=(15, 2))
+    w = rng.uniform(0.2, 1.0, 15)
+    factors = [
+        fac.epipolar_factor(model, x1, x2, 0.3),
+        fac.epipolar_factor(model, x1, x2, 0.3, weights=w),
+        fac.homography_factor(model, 1, x1, x2, 0.3),
+        fac.homography_factor(model, 0, x1, x2, 0.3, weights=w),
+        fac.free_homography_factor(keys.h(1), x1, x2, 0.3),
+    ]
+    for f in factors:
+        assert max_jacobian_error(f, v) < 1e-7
+
+
+def test_gauge_factor_jacobians(rng):
+    keys, v = values(rng, "reduced", n_planes=2)
+    f = fac.reduced_gauge(keys, rng.normal(size=6), [rng.normal(size=3), rng.normal(size=3)], 0.1)
+    assert max_jacobian_error(f, v) < 1e-8
+    keys, v = values(rng, "full", n_planes=1)
+    e0 = rng.normal(size=3)
+    f = fac.full_gauge(keys, e0 / np.linalg.norm(e0), rng.normal(size=9), 0.1)
+    assert max_jacobian_error(f, v) < 1e-8
+
+
+def test_jacobian_checker_detects_a_wrong_jacobian(rng):
+    """The checker itself can fail: a factor whose Jacobian is off by a factor 2."""
+    keys, v = values(rng, "reduced", n_planes=0)
+
+    def bad(this, vals, H):
+        x = vals.atVector(keys.R)
+        if H is not None:
+            H[0] = 2.0 * np.eye(6)
+        return x
+
+    f = gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(6), [keys.R], bad)
+    assert max_jacobian_error(f, v) > 0.1
+
+
+def test_residuals_are_whitened_by_sigma(rng):
+    keys, v = values(rng, "reduced", n_planes=1)
+    model = fac.Model(keys, "reduced", 2)
+    x1, x2 = rng.normal(size=(10, 2)), rng.normal(size=(10, 2))
+    a = fac.homography_factor(model, 0, x1, x2, 1.0).error(v)
+    b = fac.homography_factor(model, 0, x1, x2, 0.5).error(v)
+    assert b == pytest.approx(4 * a, rel=1e-12)
+
+
+def test_keys_are_distinct_across_pairs_and_planes():
+    k0, k1 = fac.Keys(0), fac.Keys(1)
+    ks = [k0.e, k0.R, k0.A, k0.v(0), k0.v(1), k0.h(0), k1.e, k1.R, k1.v(0), k1.h(0)]
+    assert len(set(ks)) == len(ks)
