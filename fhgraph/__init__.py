@@ -9,12 +9,15 @@ from ._errors import DegenerateError
 from ._estimate import estimate
 from ._solve import Status
 from .options import SolverOptions
+from .priors import EpipolePrior, HomographyPrior
 from .result import TwoViewResult
 
 __version__ = "0.1.0"
 
 __all__ = [
     "DegenerateError",
+    "EpipolePrior",
+    "HomographyPrior",
     "SolverOptions",
     "Status",
     "TwoViewResult",

@@ -57,10 +57,11 @@ def _check_planes(x1, x2, labels, sigma):
         for x, name in ((x1, "view 1"), (x2, "view 2")):
             p = x[m] - x[m].mean(axis=0)
             s = np.linalg.svd(p, compute_uv=False)
-            if s[1] / np.sqrt(n) <= sigma:
+            limit = sigma if sigma != "estimate" else 1e-6 * s[0] / np.sqrt(n)
+            if s[1] / np.sqrt(n) <= limit:
                 raise DegenerateError(
                     f"plane {pid}: its {n} points are (nearly) collinear in {name} (RMS distance "
-                    f"{s[1] / np.sqrt(n):.3g} px to their best line, not more than sigma = {sigma:g} px), "
+                    f"{s[1] / np.sqrt(n):.3g} px to their best line, not more than {limit:.3g} px, the noise level), "
                     "so its homography is not determined; label them -1 or add points that span the plane")
     return off, ids
 
@@ -139,7 +140,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         method: "joint" (the paper's SIMU: cost (16) over e2, R, v_k), "separate" (its LM: F by
             Sampson LM on all points, each H_k by Sampson LM on its own points) or "linear" (its
             NORM: normalized 8-point F with rank 2 enforced, normalized DLT for each H_k).
-        sigma: noise standard deviation in pixels (isotropic, per coordinate, both images).
+        sigma: noise standard deviation in pixels (isotropic, per coordinate, both images), or
+            "estimate": the a posteriori sigma^2 = final_cost / dof with dof = N_off + 2 sum_k N_k -
+            (7 + 3n) (joint); for "separate" each model gets its own, cost / (N - 7) for F (on all
+            points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then the joint or F value.
         parameterization: "reduced" (eqs. 7, 9: 9 + 3n parameters) or "full" (eqs. 3, 4: 12 + 3n);
             only used by method="joint".
         initial: optional warm start: {"F": (3, 3), "H": {plane id: (3, 3)}} (either part may be
@@ -161,7 +165,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     x1, x2 = chk.check_pair(x1, x2)
     method = chk.check_choice(method, "method", METHODS)
     parameterization = chk.check_choice(parameterization, "parameterization", PARAMETERIZATIONS)
-    sigma = chk.check_sigma(sigma)
+    sigma = chk.check_sigma(sigma, allow_estimate=True)
     opts: SolverOptions = as_options(options)
     if labels is None:
         raise NotImplementedError(
@@ -182,7 +186,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     if method == "linear":
         F_lin = eight_point(x1, x2) if len(x1) >= 8 else _initial_F(x1, x2, labels, ids, Hs_lin, True)
         F_lin = normalize_matrix(F0) if F0 is not None else F_lin
-        return _linear_result(F_lin, Hs_lin, ids, x1, x2, labels, sigma)
+        return _linear_result(F_lin, Hs_lin, ids, x1, x2, labels, 1.0 if sigma == "estimate" else sigma)
 
     if F0 is None:
         F0 = eight_point(x1, x2) if method == "separate" and len(x1) >= 8 else \
@@ -202,15 +206,25 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     else:
         e, j, R, _ = algorithm1(Fn / np.linalg.norm(Fn), [])
         params = {"e": e, "R": R, "h": [(H / np.linalg.norm(H)).ravel() for H in Hn]}
-    problem = PairProblem(x1=x1n, x2=x2n, labels=labels, plane_ids=ids, sigma=sigma * s, method=method,
-                          parameterization=parameterization, j=j, gauge=params, priors=priors)
-    graph = problem.graph()
-    out = solve(graph, problem.values(params), opts)
+    sigma_used = 1.0 if sigma == "estimate" else sigma
+    problem = PairProblem(x1=x1n, x2=x2n, labels=labels, plane_ids=ids, sigma=sigma_used * s, method=method,
+                          parameterization=parameterization, j=j, gauge=params, T1=T1, T2=T2,
+                          priors=priors)
+    out = solve(problem.graph(), problem.values(params), opts)
+    iterations, history = out.iterations, list(out.history)
+    if sigma == "estimate":
+        sigma, sig_models = _estimate_sigma(problem, out.values, x1, x2, labels, ids, s)
+        problem.sigma = sigma * s
+        problem.model_sigmas = sig_models
+        if priors:  # the balance of data and priors depends on sigma: solve again from here
+            out = solve(problem.graph(), out.values, opts)
+            iterations += out.iterations
     final = problem.read(out.values)
     prior_cost = 0.0
     if priors:
-        pg = problem.graph(with_priors=False)
-        prior_cost = 2.0 * (graph.error(out.values) - pg.error(out.values)) * sigma**2
+        graph = problem.graph()
+        prior_cost = 2.0 * (graph.error(out.values) - problem.graph(with_priors=False).error(out.values)) * \
+            (problem.sigma / s) ** 2
 
     def to_pixels(p):
         Fn_, Hn_ = problem.FH(p)
@@ -221,13 +235,41 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     _, initial_cost = _cost_terms(F_init, H_init, ids, x1, x2, labels)
     residuals, final_cost = _cost_terms(F, Hs, ids, x1, x2, labels)
     e2 = normalize_vector(left_null_vector(F))
-    state = {"problem": problem, "params": final, "T1": T1, "T2": T2, "s": s}
+    state = {"problem": problem, "params": final, "T1": T1, "T2": T2, "s": s, "cov_scale": 1.0}
     return TwoViewResult(
         F=F, H=dict(zip(ids, Hs)), e2=e2, labels=labels, inliers=np.ones(len(x1), bool), residuals=residuals,
-        status=out.status, iterations=out.iterations, initial_cost=initial_cost, final_cost=final_cost,
-        cost_history=[2.0 * c * sigma**2 for c in out.history], method=method,
+        status=out.status, iterations=iterations, initial_cost=initial_cost, final_cost=final_cost,
+        cost_history=[2.0 * c * sigma_used**2 for c in history], method=method,
         parameterization=parameterization if method == "joint" else "reduced", sigma=sigma,
         prior_cost=prior_cost, _state=state)
+
+
+def _estimate_sigma(problem, values, x1, x2, labels, ids, s):
+    """A posteriori sigma (pixels) and, for separate estimates, per-model sigmas (normalized frame)."""
+    params = problem.read(values)
+    Fn, Hn = problem.FH(params)
+    n = len(ids)
+    if problem.method == "joint":
+        off, _ = problem.masks()
+        cost = float(np.sum(sampson_F(Fn, problem.x1[off], problem.x2[off])))
+        cost += sum(float(np.sum(sampson_H(H, problem.x1[labels == pid], problem.x2[labels == pid])))
+                    for pid, H in zip(ids, Hn))
+        dof = int(off.sum()) + 2 * sum(int((labels == pid).sum()) for pid in ids) - (7 + 3 * n)
+        if dof <= 0:
+            raise ValueError(f"sigma='estimate': no redundancy ({dof} degrees of freedom); pass sigma in pixels")
+        return float(np.sqrt(cost / dof)) / s, {}
+    dof_F = len(x1) - 7
+    if dof_F <= 0:
+        raise ValueError("sigma='estimate': F has no redundancy (N - 7 <= 0); pass sigma in pixels")
+    sig_F = np.sqrt(float(np.sum(sampson_F(Fn, problem.x1, problem.x2))) / dof_F)
+    models = {"F": sig_F}
+    for k, (pid, H) in enumerate(zip(ids, Hn)):
+        m = labels == pid
+        dof = 2 * int(m.sum()) - 8
+        if dof <= 0:
+            raise ValueError(f"sigma='estimate': plane {pid} has no redundancy (2 N_k - 8 <= 0); pass sigma in pixels")
+        models[k] = np.sqrt(float(np.sum(sampson_H(H, problem.x1[m], problem.x2[m]))) / dof)
+    return float(sig_F) / s, models
 
 
 def _linear_result(F, Hs, ids, x1, x2, labels, sigma) -> TwoViewResult:

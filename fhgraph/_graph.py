@@ -35,9 +35,12 @@ class PairProblem:
     parameterization: str  # "reduced" | "full"
     j: int
     gauge: dict  # parameter set the gauge priors are anchored at
+    T1: np.ndarray = None  # pixel -> normalized frame of view 1 (3, 3)
+    T2: np.ndarray = None
     pair: int = 0
     priors: list = field(default_factory=list)  # objects with .factors(problem) -> list of factors
     weights: dict = field(default_factory=dict)  # optional per-point sqrt weights: "off" or plane position
+    model_sigmas: dict = field(default_factory=dict)  # separate only: "F" or plane position -> sigma
 
     @property
     def keys(self) -> fac.Keys:
@@ -61,9 +64,10 @@ class PairProblem:
             for k, m in enumerate(planes):
                 out.append(fac.homography_factor(model, k, self.x1[m], self.x2[m], self.sigma, self.weights.get(k)))
         else:
-            out.append(fac.epipolar_factor(model, self.x1, self.x2, self.sigma, self.weights.get("all")))
+            sg = self.model_sigmas
+            out.append(fac.epipolar_factor(model, self.x1, self.x2, sg.get("F", self.sigma), self.weights.get("all")))
             for k, m in enumerate(planes):
-                out.append(fac.free_homography_factor(self.keys.h(k), self.x1[m], self.x2[m], self.sigma,
+                out.append(fac.free_homography_factor(self.keys.h(k), self.x1[m], self.x2[m], sg.get(k, self.sigma),
                                                       self.weights.get(k)))
         return out
 

@@ -35,6 +35,8 @@ __all__ = [
     "reduced_gauge",
     "full_gauge",
     "free_homography_gauge",
+    "epipole_prior_factor",
+    "homography_prior_factor",
 ]
 
 
@@ -217,3 +219,72 @@ def free_homography_gauge(key: int, h0: np.ndarray, sigma: float):
     c = np.asarray(h0, dtype=float).ravel()
     c = c / np.linalg.norm(c)
     return linear_gauge_factor([(key, c[None, :])], np.array([c @ np.asarray(h0).ravel()]), sigma)
+
+
+def _dehomogenize(y: np.ndarray):
+    """(M, 2) points and their (M, 2, 3) Jacobians from (M, 3) homogeneous y."""
+    w = y[:, 2]
+    p = y[:, :2] / w[:, None]
+    J = np.zeros((len(y), 2, 3))
+    J[:, 0, 0] = 1.0 / w
+    J[:, 1, 1] = 1.0 / w
+    J[:, :, 2] = -p / w[:, None]
+    return p, J
+
+
+def _epipole_prior_error(keys, iT2, mean, homogeneous, this, values, H):
+    u = values.atUnit3(keys.e)
+    w = iT2 @ u.point3()
+    if homogeneous:
+        n = np.linalg.norm(w)
+        q = w / n
+        sgn = 1.0 if q @ mean >= 0 else -1.0
+        B = gtsam.Unit3(mean).basis()
+        r = sgn * (B.T @ q)
+        if H is not None:
+            H[0] = sgn * B.T @ ((np.eye(3) - np.outer(q, q)) / n) @ iT2 @ u.basis()
+        return r
+    p, J = _dehomogenize(w[None])
+    if H is not None:
+        H[0] = J[0] @ iT2 @ u.basis()
+    return p[0] - mean
+
+
+def epipole_prior_factor(keys: Keys, T2: np.ndarray, mean: np.ndarray, cov: np.ndarray, homogeneous: bool):
+    """Prior on e2: pixel position (2,) with covariance (2, 2) px^2, or a homogeneous pixel-frame
+    direction (3,) with covariance (2, 2) in the tangent basis ``gtsam.Unit3(mean).basis()``.
+
+    The variable e lives in the normalized frame of view 2; T2 maps pixels to that frame.
+    """
+    iT2 = np.linalg.inv(T2)
+    noise = gtsam.noiseModel.Gaussian.Covariance(np.asarray(cov, dtype=float))
+    mean = np.asarray(mean, dtype=float)
+    if homogeneous:
+        mean = mean / np.linalg.norm(mean)
+    return gtsam.CustomFactor(noise, [keys.e], partial(_epipole_prior_error, keys, iT2, mean, homogeneous))
+
+
+def _homography_prior_error(evaluate, T1, iT2, x, target, this, values, H):
+    Hn, dH = evaluate(values, H is not None)
+    Hp = iT2 @ Hn @ T1
+    X = np.column_stack([x, np.ones(len(x))])
+    p, J = _dehomogenize(X @ Hp.T)
+    r = (p - target).ravel()
+    if H is not None:
+        # d y / d vec(Hp): J_i (2x3) times d(Hp x)/d vec(Hp) = kron(I3, x^T)
+        dy = np.einsum("mab,mc->mabc", J, X).reshape(len(x) * 2, 9)
+        dy = dy @ np.kron(iT2, T1.T)  # d vec(Hp) / d vec(Hn)
+        for i, D in enumerate(dH):
+            H[i] = dy @ D
+    return r
+
+
+def homography_prior_factor(keys_list, evaluate, T1, T2, corners: np.ndarray, H_prior: np.ndarray, sigma: float):
+    """Prior on a plane's homography: the transfers of ``corners`` (M, 2) of view 1 by H lie within
+    sigma pixels (isotropic, independent) of their transfers by ``H_prior`` (pixels)."""
+    X = np.column_stack([corners, np.ones(len(corners))])
+    y = X @ np.asarray(H_prior, dtype=float).T
+    target = y[:, :2] / y[:, 2:3]
+    noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(corners), sigma)
+    return gtsam.CustomFactor(noise, keys_list, partial(_homography_prior_error, evaluate, T1, np.linalg.inv(T2),
+                                                        np.asarray(corners, dtype=float), target))

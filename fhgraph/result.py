@@ -52,6 +52,42 @@ class TwoViewResult:
     prior_cost: float = 0.0
     _state: dict = field(default=None, repr=False, compare=False)
 
+    # -- uncertainty (first order, from gtsam.Marginals; see fhgraph.uncertainty) -----------------
+    def covariance_F(self) -> np.ndarray:
+        """(9, 9) covariance of vec(F) (row-major) for ``self.F`` (unit norm, sign fixed); rank 7."""
+        from . import uncertainty
+
+        return uncertainty.covariance_F(self)
+
+    def covariance_H(self, k) -> np.ndarray:
+        """(9, 9) covariance of vec(H_k) (row-major) for ``self.H[k]``; rank 8."""
+        from . import uncertainty
+
+        return uncertainty.covariance_H(self, k)
+
+    def covariance_e2(self, homogeneous: bool = False) -> np.ndarray:
+        """(2, 2) covariance of the epipole in view 2: pixel position (px^2), or with
+        ``homogeneous=True`` on the unit sphere at ``self.e2`` in the basis ``gtsam.Unit3(self.e2).basis()``."""
+        from . import uncertainty
+
+        return uncertainty.covariance_e2(self, homogeneous)
+
+    def covariance_transfer(self, k, x) -> np.ndarray:
+        """(M, 2, 2) covariance (px^2) of the transfers H_k x of (M, 2) pixel points x of view 1."""
+        from . import uncertainty
+
+        return uncertainty.covariance_transfer(self, k, x)
+
+    def marginals(self):
+        """(gtsam.Marginals, {name: key}) at the estimate; names "e", "R" or "A", "v[k]" or "h[k]".
+
+        The variables live in the normalized frame (``fhgraph.uncertainty`` documents the order,
+        the tangent spaces and the gauge prior in the graph).
+        """
+        from . import uncertainty
+
+        return uncertainty.marginals(self)
+
     def to_dict(self) -> dict:
         """JSON-ready dict: matrices as nested lists, plane ids as strings."""
         return {

@@ -1,0 +1,222 @@
+"""The simulation of Chen & Suter (2009), Sec. III-A and Fig. 3: joint vs separate vs linear.
+
+For every number of planes n in 1..4 and noise level sigma in {0.5, 1.0, 1.5, 2.0, 2.5} pixels,
+``--trials`` synthetic scenes (:func:`fhgraph.simulate.simulate`: 20 points per plane, 20 points on
+no plane, image points in [-256, 256]^2) are estimated by three methods:
+
+* ``joint``    - the paper's SIMU: cost (16) over (e2, R, v_k), H_k compatible with F by construction;
+* ``separate`` - the paper's LM: F by Sampson LM on all points, each H_k by Sampson LM on its plane;
+* ``linear``   - the paper's NORM: normalized 8-point F (rank 2) and normalized DLT H_k.
+
+Error indices, in pixels, measured on the noise-free points:
+
+* H error: eq. (17), the RMS transfer distance d(x2_true, H_k x1_true) over the true points of plane
+  k; one value per plane per trial, all planes of a setting pooled;
+* F error: eq. (18), the RMS distance of the true points to the estimated epipolar lines in both
+  images, over all true points of the scene; one value per trial.
+
+Also recorded: the compatibility ||H^T F + F^T H|| / ||H^T F|| (0 = compatible, eq. 1), as the
+maximum over the planes of one trial.
+
+Outputs in ``--out``: ``simulation.png`` (laid out like Fig. 3: top row H error, bottom row F error,
+one column per number of planes, medians per method), ``simulation.csv`` (one row per setting and
+method: median and mean of both errors, compatibility) and ``simulation.md`` (the same as tables, plus
+the joint/separate ratios of the medians). The Markdown is printed.
+
+Every scene is drawn from its own seed ``(seed, n_planes, sigma index, trial, attempt)``, so a run
+is reproducible and a setting does not depend on the number of trials of the others. A scene whose
+plane is degenerate for an estimator (:class:`fhgraph.DegenerateError`) is redrawn; redraws are
+counted in the outputs.
+
+Run::
+
+    PYTHONPATH=. python3 examples/simulation.py --trials 100 --out out/simulation   # from the repo root
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+import fhgraph
+from fhgraph.metrics import compatibility, epipolar_error, transfer_error
+from fhgraph.simulate import simulate
+
+N_PLANES = (1, 2, 3, 4)
+SIGMAS = (0.5, 1.0, 1.5, 2.0, 2.5)
+METHODS = ("joint", "separate", "linear")
+LABELS = {"joint": "joint (SIMU)", "separate": "separate (LM)", "linear": "linear (NORM)"}
+MARKERS = {"joint": "o", "separate": "s", "linear": "^"}
+CSV_FIELDS = ("n_planes", "sigma", "method", "trials", "redraws", "H_median", "H_mean", "F_median", "F_mean",
+              "compat_median", "not_converged")
+
+
+def run_trial(n_planes: int, sigma: float, seed_key: tuple) -> tuple[dict, int]:
+    """Estimate one scene by every method.
+
+    Args:
+        n_planes: number of planes of the scene.
+        sigma: noise standard deviation, pixels.
+        seed_key: tuple of non-negative ints seeding the scene; an attempt counter is appended.
+
+    Returns:
+        ({method: {"H": list of eq. (17) errors (pixels, one per plane), "F": eq. (18) error
+        (pixels), "compat": max over planes of the compatibility, "converged": bool}}, redraws).
+    """
+    for attempt in range(100):
+        sc = simulate(n_planes, sigma=sigma, rng=np.random.default_rng([*seed_key, attempt]))
+        out = {}
+        try:
+            for method in METHODS:
+                r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, method=method, sigma=sigma)
+                h_err = [transfer_error(r.H[k], sc.x1_true[sc.labels == k], sc.x2_true[sc.labels == k])
+                         for k in sorted(r.H)]
+                out[method] = {
+                    "H": h_err,
+                    "F": epipolar_error(r.F, sc.x1_true, sc.x2_true),
+                    "compat": max(compatibility(H, r.F) for H in r.H.values()),
+                    "converged": r.status != fhgraph.Status.MAX_ITERATIONS,
+                }
+        except fhgraph.DegenerateError:
+            continue
+        return out, attempt
+    raise RuntimeError(f"run_trial: 100 degenerate scenes in a row for n_planes={n_planes}, sigma={sigma}")
+
+
+def run(trials: int, seed: int, progress: bool = True) -> list[dict]:
+    """All settings; one summary row per (n_planes, sigma, method), errors in pixels."""
+    rows = []
+    for n in N_PLANES:
+        for si, sigma in enumerate(SIGMAS):
+            acc = {m: {"H": [], "F": [], "compat": [], "nc": 0} for m in METHODS}
+            redraws = 0
+            for t in range(trials):
+                res, extra = run_trial(n, sigma, (seed, n, si, t))
+                redraws += extra
+                for m in METHODS:
+                    acc[m]["H"].extend(res[m]["H"])
+                    acc[m]["F"].append(res[m]["F"])
+                    acc[m]["compat"].append(res[m]["compat"])
+                    acc[m]["nc"] += not res[m]["converged"]
+            for m in METHODS:
+                a = acc[m]
+                rows.append({
+                    "n_planes": n, "sigma": sigma, "method": m, "trials": trials, "redraws": redraws,
+                    "H_median": float(np.median(a["H"])), "H_mean": float(np.mean(a["H"])),
+                    "F_median": float(np.median(a["F"])), "F_mean": float(np.mean(a["F"])),
+                    "compat_median": float(np.median(a["compat"])), "not_converged": a["nc"],
+                })
+            if progress:
+                j, s = (next(r for r in rows[-3:] if r["method"] == k) for k in ("joint", "separate"))
+                print(f"n={n} sigma={sigma}: H joint/separate {j['H_median'] / s['H_median']:.3f}, "
+                      f"F joint/separate {j['F_median'] / s['F_median']:.3f}", flush=True)
+    return rows
+
+
+def _row(rows, n, sigma, method):
+    return next(r for r in rows if r["n_planes"] == n and r["sigma"] == sigma and r["method"] == method)
+
+
+def markdown(rows: list[dict], trials: int, seed: int, seconds: float) -> str:
+    """The results as Markdown tables (errors in pixels)."""
+    lines = [
+        f"# Simulation of Chen & Suter (2009), Fig. 3 - {trials} trials per setting, seed {seed}",
+        "",
+        "Errors in pixels on the noise-free points: H = eq. (17) (one value per plane per trial, planes "
+        "pooled), F = eq. (18) (one value per trial). 20 points per plane, 20 off-plane points. "
+        f"Run time {seconds:.0f} s.",
+        "",
+        "## Ratios joint / separate of the medians, and compatibility",
+        "",
+        "compat = median over trials of max_k ||H_k^T F + F^T H_k|| / ||H_k^T F|| (0 = compatible).",
+        "",
+        "| planes | sigma | H ratio | F ratio | compat separate | compat joint | redraws | joint not conv. |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for n in N_PLANES:
+        for sigma in SIGMAS:
+            j, s = _row(rows, n, sigma, "joint"), _row(rows, n, sigma, "separate")
+            lines.append(f"| {n} | {sigma:.1f} | {j['H_median'] / s['H_median']:.3f} | "
+                         f"{j['F_median'] / s['F_median']:.3f} | {s['compat_median']:.2e} | "
+                         f"{j['compat_median']:.1e} | {j['redraws']} | {j['not_converged']} |")
+    lines += ["", "## Median and mean errors (pixels)", "",
+              "| planes | sigma | method | H median | H mean | F median | F mean |",
+              "|---:|---:|:---|---:|---:|---:|---:|"]
+    for n in N_PLANES:
+        for sigma in SIGMAS:
+            for m in METHODS:
+                r = _row(rows, n, sigma, m)
+                lines.append(f"| {n} | {sigma:.1f} | {m} | {r['H_median']:.4f} | {r['H_mean']:.4f} | "
+                             f"{r['F_median']:.4f} | {r['F_mean']:.4f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{r[k]:.9g}" if isinstance(r[k], float) else r[k]) for k in CSV_FIELDS})
+
+
+def plot(rows: list[dict], path: Path, trials: int) -> None:
+    """Fig. 3 layout: H error (top) and F error (bottom) vs sigma, one column per number of planes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, len(N_PLANES), figsize=(4 * len(N_PLANES), 7), sharex=True)
+    for c, n in enumerate(N_PLANES):
+        for r, (key, name) in enumerate((("H_median", "H error (17)"), ("F_median", "F error (18)"))):
+            ax = axes[r, c]
+            for m in METHODS:
+                ax.plot(SIGMAS, [_row(rows, n, s, m)[key] for s in SIGMAS], marker=MARKERS[m], label=LABELS[m])
+            ax.grid(alpha=0.3)
+            if r == 0:
+                ax.set_title(f"{n} plane{'s' if n > 1 else ''}")
+            else:
+                ax.set_xlabel("noise sigma [px]")
+            if c == 0:
+                ax.set_ylabel(f"median {name} [px]")
+    axes[0, 0].legend()
+    fig.suptitle(f"Chen & Suter (2009) Fig. 3 protocol, {trials} trials per setting")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> list[dict]:
+    """Run the experiment, write PNG/CSV/MD to ``--out`` and print the Markdown; returns the rows."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trials", type=int, default=100, help="scenes per (planes, sigma) setting")
+    ap.add_argument("--out", type=Path, default=Path("out/simulation"), help="output directory")
+    ap.add_argument("--seed", type=int, default=0, help="base seed (non-negative)")
+    ap.add_argument("--quiet", action="store_true", help="no per-setting progress lines")
+    args = ap.parse_args(argv)
+    if args.trials < 1:
+        ap.error(f"--trials: expected a positive integer, got {args.trials}")
+    if args.seed < 0:
+        ap.error(f"--seed: expected a non-negative integer, got {args.seed}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    rows = run(args.trials, args.seed, progress=not args.quiet)
+    seconds = time.perf_counter() - t0
+    bad = [r for r in rows if not all(math.isfinite(r[k]) for k in ("H_median", "F_median", "compat_median"))]
+    if bad:
+        raise RuntimeError(f"non-finite errors in {len(bad)} setting(s), first: {bad[0]}")
+    write_csv(rows, args.out / "simulation.csv")
+    md = markdown(rows, args.trials, args.seed, seconds)
+    (args.out / "simulation.md").write_text(md)
+    plot(rows, args.out / "simulation.png", args.trials)
+    print(md)
+    return rows
+
+
+if __name__ == "__main__":
+    main()
