@@ -7,6 +7,7 @@ H_k = A_F - e2 v_k^T (Chen and Suter, IEEE T-RO 2009).
 from . import geometry, metrics, simulate
 from ._errors import DegenerateError
 from ._estimate import estimate
+from ._homography import HomographyResult, estimate_homography
 from ._solve import Status
 from .options import SolverOptions
 from .priors import EpipolePrior, HomographyPrior
@@ -18,10 +19,12 @@ __all__ = [
     "DegenerateError",
     "EpipolePrior",
     "HomographyPrior",
+    "HomographyResult",
     "SolverOptions",
     "Status",
     "TwoViewResult",
     "estimate",
+    "estimate_homography",
     "geometry",
     "metrics",
     "simulate",

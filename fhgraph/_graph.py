@@ -31,7 +31,7 @@ class PairProblem:
     labels: np.ndarray  # (N,) -1 or plane id
     plane_ids: list  # plane ids in position order
     sigma: float  # noise sigma in the normalized frame (pixels * s)
-    method: str  # "joint" | "separate"
+    method: str  # "joint" | "separate" | "homography" (one free H, no F)
     parameterization: str  # "reduced" | "full"
     j: int
     gauge: dict  # parameter set the gauge priors are anchored at
@@ -58,6 +58,8 @@ class PairProblem:
         off, planes = self.masks()
         model = self.model()
         out = []
+        if self.method == "homography":
+            return [fac.free_homography_factor(self.keys.h(0), self.x1, self.x2, self.sigma, self.weights.get(0))]
         if self.method == "joint":
             if off.any():
                 out.append(fac.epipolar_factor(model, self.x1[off], self.x2[off], self.sigma, self.weights.get("off")))
@@ -73,6 +75,8 @@ class PairProblem:
 
     def gauge_factors(self, direction=None) -> list:
         g, keys = self.gauge, self.keys
+        if self.method == "homography":
+            return [fac.free_homography_gauge(keys.h(0), g["h"][0], self.sigma)]
         if self.method == "joint" and self.parameterization == "full":
             return [fac.full_gauge(keys, g["e"], g["A"], self.sigma)]
         if self.method == "joint":
@@ -95,10 +99,11 @@ class PairProblem:
     def values(self, params: dict) -> gtsam.Values:
         keys = self.keys
         vals = gtsam.Values()
-        vals.insert(keys.e, gtsam.Unit3(np.asarray(params["e"], dtype=float)))
+        if "e" in params:
+            vals.insert(keys.e, gtsam.Unit3(np.asarray(params["e"], dtype=float)))
         if "A" in params:
             vals.insert(keys.A, np.asarray(params["A"], dtype=float))
-        else:
+        elif "R" in params:
             vals.insert(keys.R, np.asarray(params["R"], dtype=float))
         for k, v in enumerate(params.get("v", [])):
             vals.insert(keys.v(k), np.asarray(v, dtype=float))
@@ -108,6 +113,8 @@ class PairProblem:
 
     def read(self, vals: gtsam.Values) -> dict:
         keys = self.keys
+        if self.method == "homography":
+            return {"h": [vals.atVector(keys.h(0))]}
         out = {"e": vals.atUnit3(keys.e).point3()}
         if self.method == "joint" and self.parameterization == "full":
             out["A"] = vals.atVector(keys.A)
@@ -121,7 +128,9 @@ class PairProblem:
         return out
 
     def FH(self, params: dict):
-        """(F, [H_k]) in the normalized frame for a parameter set."""
+        """(F, [H_k]) in the normalized frame for a parameter set (F is None for method "homography")."""
+        if "e" not in params:
+            return None, [np.asarray(h).reshape(3, 3) for h in params["h"]]
         e = np.asarray(params["e"])
         if "A" in params:
             return par.full_F(e, params["A"]), [par.full_H(e, params["A"], v) for v in params["v"]]

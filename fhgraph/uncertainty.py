@@ -27,6 +27,8 @@ __all__ = ["parameter_covariance", "covariance_F", "covariance_H", "covariance_e
 def _variables(problem) -> list[tuple[str, int, int]]:
     """(name, key, tangent dim) of the problem's variables, in the documented order."""
     keys = problem.keys
+    if problem.method == "homography":
+        return [("h", keys.h(0), 9)]
     out = [("e", keys.e, 2)]
     full = problem.method == "joint" and problem.parameterization == "full"
     out.append(("A", keys.A, 9) if full else ("R", keys.R, 6))
@@ -73,8 +75,6 @@ def _model_jacobians(result):
     for _, key, d in var:
         offs[key] = (o, d)
         o += d
-    model = problem.model()
-
     def place(keys, blocks):
         J = np.zeros((9, o))
         for key, B in zip(keys, blocks):
@@ -82,6 +82,10 @@ def _model_jacobians(result):
             J[:, a:a + d] = B
         return J
 
+    if problem.method == "homography":
+        key = problem.keys.h(0)
+        return None, [(values.atVector(key).reshape(3, 3), place([key], [np.eye(9)]))]
+    model = problem.model()
     F, dF = model.F(values, True)
     out_F = (F, place(model.F_keys(), dF))
     out_H = []

@@ -287,3 +287,24 @@ def test_bad_initial(scene):
         fhgraph.estimate(scene.x1, scene.x2, scene.labels, initial={"F": np.eye(2)})
     with pytest.raises(ValueError, match="initial\\['H'\\]: plane 3 is not among the labelled planes"):
         fhgraph.estimate(scene.x1, scene.x2, scene.labels, initial={"H": {3: np.eye(3)}})
+
+
+def test_estimate_homography_alone_matches_the_separate_H():
+    sc = simulate(1, sigma=1.0, rng=40)
+    m = sc.labels == 0
+    h = fhgraph.estimate_homography(sc.x1[m], sc.x2[m])
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, method="separate")
+    np.testing.assert_allclose(h.H, r.H[0], atol=1e-9)
+    np.testing.assert_allclose(h.covariance_H(), r.covariance_H(0), rtol=1e-5, atol=1e-12)
+    assert h.final_cost <= h.initial_cost
+    exact = simulate(1, sigma=0.0, rng=40)
+    he = fhgraph.estimate_homography(exact.x1[m], exact.x2[m])
+    assert transfer_error(he.H, exact.x1_true[m], exact.x2_true[m]) < 1e-9
+
+
+def test_estimate_homography_misuse():
+    with pytest.raises(ValueError, match="a homography needs at least 4 point matches, got 3"):
+        fhgraph.estimate_homography(np.eye(3)[:, :2], np.eye(3)[:, :2])
+    x = np.column_stack([np.arange(6.0), 2 * np.arange(6.0)])
+    with pytest.raises(fhgraph.DegenerateError, match="collinear in view 1"):
+        fhgraph.estimate_homography(x, x + [[0, 0], [1, 0], [0, 1], [2, 2], [1, 3], [0, 0]])
