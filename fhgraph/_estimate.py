@@ -43,7 +43,7 @@ def plane_parallax_F(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarra
     """
     lines = np.cross(to_homogeneous(x2), to_homogeneous(x1) @ H.T)
     lines /= np.linalg.norm(lines, axis=1, keepdims=True)
-    _, _, Vt = np.linalg.svd(lines)
+    _, _, Vt = np.linalg.svd(lines, full_matrices=False)
     return normalize_matrix(skew(Vt[-1]) @ H)
 
 
@@ -77,10 +77,13 @@ def _check_determined(n_off: int, ids: list, n: int, method: str):
 
 
 def _initial_F(x1, x2, labels, ids, Hs, fallback_only=False):
-    """Best of the 8-point F and the plane-plus-parallax F of each plane, by the Sampson cost (14)."""
+    """The 8-point F on all points when at least 8 lie on no plane; otherwise the best, by the Sampson
+    cost (14) on all points, of the 8-point F and the plane-plus-parallax F of each plane."""
     cands = []
     if len(x1) >= 8 and not fallback_only:
         cands.append(eight_point(x1, x2))
+        if np.sum(labels < 0) >= 8:
+            return cands[0]
     for pid, H in zip(ids, Hs):
         other = labels != pid
         if other.sum() >= 2:

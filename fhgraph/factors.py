@@ -82,12 +82,12 @@ class Model:
             F = par.skew(e) @ A
             if not jac:
                 return F, None
-            return F, [par._dF_de(A) @ u.basis(), np.kron(par.skew(e), np.eye(3))]
+            return F, [par._dF_de(A) @ u.basis(), par.kron_I3(par.skew(e))]
         A = par.embed_R(M, self.j)
         F = par.skew(e) @ A
         if not jac:
             return F, None
-        return F, [par._dF_de(A) @ u.basis(), np.kron(par.skew(e), np.eye(3)) @ par._selection(self.j)]
+        return F, [par._dF_de(A) @ u.basis(), par.kron_I3(par.skew(e)) @ par._selection(self.j)]
 
     def H(self, values: gtsam.Values, k: int, jac: bool):
         u = values.atUnit3(self.keys.e)

@@ -18,6 +18,8 @@ applies the tangent basis of the sphere).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 __all__ = [
@@ -59,13 +61,23 @@ def embed_R(R: np.ndarray, j: int) -> np.ndarray:
     return A
 
 
+@lru_cache(maxsize=3)
 def _selection(j: int) -> np.ndarray:
-    """d vec(A_F) / d R, (9, 6)."""
+    """d vec(A_F) / d R, (9, 6) (cached, read-only)."""
     S = np.zeros((9, 6))
     for r, i in enumerate(_rows(j)):
         for c in range(3):
             S[3 * i + c, 3 * r + c] = 1.0
+    S.flags.writeable = False
     return S
+
+
+_EYE3 = np.eye(3)
+
+
+def kron_I3(M: np.ndarray) -> np.ndarray:
+    """kron(M, I3) for a (3, 3) M: d vec(M X) / d vec(X) in row-major vec (faster than np.kron)."""
+    return np.einsum("ab,cd->acbd", M, _EYE3).reshape(9, 9)
 
 
 def reduced_F(e2: np.ndarray, R: np.ndarray, j: int) -> np.ndarray:
@@ -79,18 +91,25 @@ def reduced_H(e2: np.ndarray, R: np.ndarray, v: np.ndarray, j: int) -> np.ndarra
 
 
 def _dF_de(A: np.ndarray) -> np.ndarray:
-    """d vec([e]_x A) / d e, (9, 3)."""
-    return np.column_stack([(skew(np.eye(3)[m]) @ A).ravel() for m in range(3)])
+    """d vec([e]_x A) / d e, (9, 3): column m is vec([E_m]_x A)."""
+    D = np.zeros((3, 3, 3))  # (row a, column b, m)
+    # [e]_x A rows: (e2 A3 - e3 A2, e3 A1 - e1 A3, e1 A2 - e2 A1)
+    D[0, :, 1], D[0, :, 2] = A[2], -A[1]
+    D[1, :, 0], D[1, :, 2] = -A[2], A[0]
+    D[2, :, 0], D[2, :, 1] = A[1], -A[0]
+    return D.reshape(9, 3)
 
 
 def _dH_de(v: np.ndarray) -> np.ndarray:
     """d vec(-e v^T) / d e, (9, 3)."""
-    return -np.kron(np.eye(3), v.reshape(3, 1))
+    D = np.zeros((3, 3, 3))
+    D[0, :, 0] = D[1, :, 1] = D[2, :, 2] = -np.asarray(v)
+    return D.reshape(9, 3)
 
 
 def _dH_dv(e2: np.ndarray) -> np.ndarray:
     """d vec(-e v^T) / d v, (9, 3)."""
-    return -np.kron(e2.reshape(3, 1), np.eye(3))
+    return (-np.asarray(e2)[:, None, None] * _EYE3[None]).reshape(9, 3)
 
 
 def reduced_jacobians(e2: np.ndarray, R: np.ndarray, vs: list[np.ndarray], j: int) -> dict:
@@ -103,7 +122,7 @@ def reduced_jacobians(e2: np.ndarray, R: np.ndarray, vs: list[np.ndarray], j: in
     S = _selection(j)
     return {
         "dF_de": _dF_de(A),
-        "dF_dR": np.kron(skew(e2), np.eye(3)) @ S,
+        "dF_dR": kron_I3(skew(e2)) @ S,
         "dH_de": [_dH_de(np.asarray(v)) for v in vs],
         "dH_dR": S,
         "dH_dv": [_dH_dv(e2) for _ in vs],
@@ -125,7 +144,7 @@ def full_jacobians(e2: np.ndarray, A: np.ndarray, vbars: list[np.ndarray]) -> di
     A = np.asarray(A).reshape(3, 3)
     return {
         "dF_de": _dF_de(A),
-        "dF_dA": np.kron(skew(e2), np.eye(3)),
+        "dF_dA": kron_I3(skew(e2)),
         "dH_de": [_dH_de(np.asarray(v)) for v in vbars],
         "dH_dA": np.eye(9),
         "dH_dv": [_dH_dv(e2) for _ in vbars],

@@ -69,44 +69,39 @@ def homography_residuals(H: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian
     r = np.column_stack([e1 / sa, w / sd])
     if not jacobian:
         return r
-    Z = np.zeros((N, 3, 3))
-
-    def grad() -> np.ndarray:
-        return Z.copy()
-
-    de1 = grad()
-    de1[:, 1, :] = -X1
-    de1[:, 2, :] = v[:, None] * X1
-    de2 = grad()
-    de2[:, 0, :] = X1
-    de2[:, 2, :] = -u[:, None] * X1
-    dp1 = grad()
-    dp1[:, 2, 0] = v
-    dp1[:, 1, 0] = -1.0
-    dp2 = grad()
-    dp2[:, 2, 1] = v
-    dp2[:, 1, 1] = -1.0
-    dq1 = grad()
-    dq1[:, 0, 0] = 1.0
-    dq1[:, 2, 0] = -u
-    dq2 = grad()
-    dq2[:, 0, 1] = 1.0
-    dq2[:, 2, 1] = -u
-    dh3 = grad()
-    dh3[:, 2, :] = X1
-
-    def col(s: np.ndarray) -> np.ndarray:
-        return s[:, None, None]
-
-    da = 2 * col(p1) * dp1 + 2 * col(p2) * dp2 + 2 * col(h3) * dh3
-    db = col(q1) * dp1 + col(p1) * dq1 + col(q2) * dp2 + col(p2) * dq2
-    dc = 2 * col(q1) * dq1 + 2 * col(q2) * dq2 + 2 * col(h3) * dh3
-    dr1 = de1 / col(sa) - col(0.5 * e1 / (a * sa)) * da
-    dw = de2 - col(e1) * (db / col(a) - col(b / (a * a)) * da) - col(b / a) * de1
-    dd = dc - col(2 * b / a) * db + col(b * b / (a * a)) * da
-    dr2 = dw / col(sd) - col(0.5 * w / (d * sd)) * dd
-    J = np.stack([dr1.reshape(N, 9), dr2.reshape(N, 9)], axis=1)
-    return r, J
+    # d/d vec(H), columns H11 H12 H13 H21 H22 H23 H31 H32 H33 (row-major), each (N, 9)
+    x, y = x1[:, 0], x1[:, 1]
+    de1 = np.zeros((N, 9))
+    de1[:, 3:6] = -X1
+    de1[:, 6:9] = v[:, None] * X1
+    de2 = np.zeros((N, 9))
+    de2[:, 0:3] = X1
+    de2[:, 6:9] = -u[:, None] * X1
+    da = np.zeros((N, 9))
+    da[:, 3] = -2 * p1
+    da[:, 4] = -2 * p2
+    da[:, 6] = 2 * (p1 * v + h3 * x)
+    da[:, 7] = 2 * (p2 * v + h3 * y)
+    da[:, 8] = 2 * h3
+    db = np.zeros((N, 9))
+    db[:, 0] = p1
+    db[:, 1] = p2
+    db[:, 3] = -q1
+    db[:, 4] = -q2
+    db[:, 6] = v * q1 - u * p1
+    db[:, 7] = v * q2 - u * p2
+    dc = np.zeros((N, 9))
+    dc[:, 0] = 2 * q1
+    dc[:, 1] = 2 * q2
+    dc[:, 6] = 2 * (h3 * x - u * q1)
+    dc[:, 7] = 2 * (h3 * y - u * q2)
+    dc[:, 8] = 2 * h3
+    ba = (b / a)[:, None]
+    dr1 = de1 / sa[:, None] - (0.5 * e1 / (a * sa))[:, None] * da
+    dw = de2 - e1[:, None] * (db / a[:, None] - (b / (a * a))[:, None] * da) - ba * de1
+    dd = dc - 2 * ba * db + ba * ba * da
+    dr2 = dw / sd[:, None] - (0.5 * w / (d * sd))[:, None] * dd
+    return r, np.stack([dr1, dr2], axis=1)
 
 
 def sampson_F(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
