@@ -7,11 +7,14 @@ H_k = A_F - e2 v_k^T (Chen and Suter, IEEE T-RO 2009).
 from . import geometry, metrics, simulate
 from ._errors import DegenerateError
 from ._estimate import estimate
+from .batch import estimate_many
 from ._homography import HomographyResult, estimate_homography
 from ._solve import Status
 from .options import SolverOptions
 from .priors import EpipolePrior, HomographyPrior
 from .result import TwoViewResult
+from .robust import RobustLoss
+from .viewgraph import ViewGraph, ViewGraphResult
 
 __version__ = "0.1.0"
 
@@ -20,11 +23,15 @@ __all__ = [
     "EpipolePrior",
     "HomographyPrior",
     "HomographyResult",
+    "RobustLoss",
     "SolverOptions",
     "Status",
     "TwoViewResult",
+    "ViewGraph",
+    "ViewGraphResult",
     "estimate",
     "estimate_homography",
+    "estimate_many",
     "geometry",
     "metrics",
     "simulate",

@@ -23,6 +23,7 @@ from .geometry import (
     to_homogeneous,
 )
 from .options import SolverOptions, as_options
+from .robust import RobustLoss
 from .result import TwoViewResult
 
 __all__ = ["estimate", "plane_parallax_F", "split_labels"]
@@ -132,7 +133,7 @@ def _cost_terms(F, Hs, ids, x1, x2, labels):
 
 
 def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced",
-             initial=None, options=None, priors=None) -> TwoViewResult:
+             initial=None, options=None, priors=None, robust=None) -> TwoViewResult:
     """Estimate F and the homography H_k of every labelled plane from point matches.
 
     Args:
@@ -153,6 +154,8 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
             missing; what is missing comes from the linear estimates), or a previous result.
         options: :class:`SolverOptions` or a dict of its field names.
         priors: optional list of priors (see :mod:`fhgraph.priors`), factors in the same graph.
+        robust: optional :class:`fhgraph.RobustLoss` applied to each point's Sampson distance (IRLS);
+            ``result.robust_cost`` is then sum_i rho(r_i) (pixels squared), reported apart.
 
     Returns:
         :class:`TwoViewResult`.
@@ -183,6 +186,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
             raise TypeError(f"priors: expected fhgraph prior objects, got {type(p).__name__}")
     if priors and method == "linear":
         raise ValueError("priors: the linear method takes no priors; use method='joint' or 'separate'")
+    if robust is not None and not isinstance(robust, RobustLoss):
+        raise TypeError(f"robust: expected a fhgraph.RobustLoss or None, got {type(robust).__name__}")
+    if robust is not None and method == "linear":
+        raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
 
     F0, H0 = _parse_initial(initial, ids)
     Hs_lin = [H0[pid] if pid in H0 else dlt_homography(x1[labels == pid], x2[labels == pid]) for pid in ids]
@@ -215,6 +222,9 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
                           priors=priors)
     out = solve(problem.graph(), problem.values(params), opts)
     iterations, history = out.iterations, list(out.history)
+    if robust is not None:
+        out, its = _irls(problem, out, robust, s, opts)
+        iterations += its
     if sigma == "estimate":
         sigma, sig_models = _estimate_sigma(problem, out.values, x1, x2, labels, ids, s)
         problem.sigma = sigma * s
@@ -237,6 +247,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     F, Hs = to_pixels(final)
     _, initial_cost = _cost_terms(F_init, H_init, ids, x1, x2, labels)
     residuals, final_cost = _cost_terms(F, Hs, ids, x1, x2, labels)
+    robust_cost = float(np.sum(robust.rho(residuals))) if robust is not None else 0.0
     e2 = normalize_vector(left_null_vector(F))
     state = {"problem": problem, "params": final, "T1": T1, "T2": T2, "s": s, "cov_scale": 1.0}
     return TwoViewResult(
@@ -244,7 +255,36 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         status=out.status, iterations=iterations, initial_cost=initial_cost, final_cost=final_cost,
         cost_history=[2.0 * c * sigma_used**2 for c in history], method=method,
         parameterization=parameterization if method == "joint" else "reduced", sigma=sigma,
-        prior_cost=prior_cost, _state=state)
+        prior_cost=prior_cost, robust_cost=robust_cost, _state=state)
+
+
+def _point_distances(problem, values, s) -> dict:
+    """Per point Sampson distances (pixels) of each factor's points, keyed like problem.weights."""
+    Fn, Hn = problem.FH(problem.read(values))
+    off, planes = problem.masks()
+    out = {}
+    if problem.method == "joint":
+        if off.any():
+            out["off"] = np.sqrt(sampson_F(Fn, problem.x1[off], problem.x2[off])) / s
+    elif problem.method == "separate":
+        out["all"] = np.sqrt(sampson_F(Fn, problem.x1, problem.x2)) / s
+    for k, m in enumerate(planes):
+        out[k] = np.sqrt(sampson_H(Hn[k], problem.x1[m], problem.x2[m])) / s
+    return out
+
+
+def _irls(problem, out, robust, s, opts):
+    """Iteratively reweighted solves until the per-point weights settle; returns (output, iterations)."""
+    its = 0
+    for _ in range(robust.max_rounds):
+        w = {key: np.sqrt(robust.weight(d)) for key, d in _point_distances(problem, out.values, s).items()}
+        change = max((np.abs(w[k] - problem.weights[k]).max() if k in problem.weights else np.inf) for k in w)
+        problem.weights = w
+        if change < robust.tolerance:
+            break
+        out = solve(problem.graph(), out.values, opts)
+        its += out.iterations
+    return out, its
 
 
 def _estimate_sigma(problem, values, x1, x2, labels, ids, s):

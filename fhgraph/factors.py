@@ -288,3 +288,140 @@ def homography_prior_factor(keys_list, evaluate, T1, T2, corners: np.ndarray, H_
     noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(corners), sigma)
     return gtsam.CustomFactor(noise, keys_list, partial(_homography_prior_error, evaluate, T1, np.linalg.inv(T2),
                                                         np.asarray(corners, dtype=float), target))
+
+
+# -- links between view pairs (fhgraph.viewgraph) ------------------------------------------------
+
+class PixelModel:
+    """A pair's F and H_k in pixels, with Jacobians with respect to that pair's variables."""
+
+    def __init__(self, model: Model, T1: np.ndarray, T2: np.ndarray):
+        self.model = model
+        self.T1, self.T2 = T1, T2
+        self.iT2 = np.linalg.inv(T2)
+        self.KF = par.kron_I3(T2.T) @ np.kron(np.eye(3), T1.T)  # vec(T2^T F T1) = KF vec(F)
+        self.KH = par.kron_I3(self.iT2) @ np.kron(np.eye(3), T1.T)  # vec(T2^-1 H T1) = KH vec(H)
+
+    def F(self, values, jac: bool):
+        F, dF = self.model.F(values, jac)
+        Fp = self.T2.T @ F @ self.T1
+        return Fp, (None if dF is None else [self.KF @ D for D in dF])
+
+    def H(self, values, k: int, jac: bool):
+        H, dH = self.model.H(values, k, jac)
+        Hp = self.iT2 @ H @ self.T1
+        return Hp, (None if dH is None else [self.KH @ D for D in dH])
+
+
+def _project_jac(y: np.ndarray, X: np.ndarray):
+    """pi(M X) for homogeneous y = M X (M, 3), and d pi / d vec(M) (M, 2, 9)."""
+    p, J = _dehomogenize(y)
+    return p, np.einsum("mab,mc->mabc", J, X).reshape(len(X), 2, 9)
+
+
+def _composition_error(pm_ij, k_ij, pm_jk, k_jk, pm_ik, k_ik, x, slots, this, values, H):
+    want = H is not None
+    Hij, dij = pm_ij.H(values, k_ij, want)
+    Hjk, djk = pm_jk.H(values, k_jk, want)
+    Hik, dik = pm_ik.H(values, k_ik, want)
+    X = np.column_stack([x, np.ones(len(x))])
+    Y = X @ Hij.T  # H_ij x, homogeneous in view j
+    yd, Jd = _project_jac(X @ Hik.T, X)
+    yc, Jc = _project_jac(Y @ Hjk.T, X)  # d pi(Hjk Hij x) / d vec(Hjk Hij)
+    r = (yd - yc).ravel()
+    if want:
+        M = len(x)
+        Jd = Jd.reshape(2 * M, 9)
+        Jc = Jc.reshape(2 * M, 9)
+        dG_dHjk = np.kron(np.eye(3), Hij.T)  # vec(Hjk Hij) = (I kron Hij^T) vec(Hjk)
+        dG_dHij = par.kron_I3(Hjk)
+        blocks = {}
+        for D, key in zip(dik, pm_ik.model.H_keys(k_ik)):
+            blocks[key] = blocks.get(key, 0) + Jd @ D
+        for D, key in zip(djk, pm_jk.model.H_keys(k_jk)):
+            blocks[key] = blocks.get(key, 0) - Jc @ dG_dHjk @ D
+        for D, key in zip(dij, pm_ij.model.H_keys(k_ij)):
+            blocks[key] = blocks.get(key, 0) - Jc @ dG_dHij @ D
+        for n, key in enumerate(slots):
+            H[n] = blocks[key]
+    return r
+
+
+def homography_composition_factor(pm_ij: PixelModel, k_ij: int, pm_jk: PixelModel, k_jk: int, pm_ik: PixelModel,
+                                  k_ik: int, x: np.ndarray, sigma: float):
+    """Link H_ik ~ H_jk H_ij for one plane: the points x (M, 2) of view i transferred directly by
+    H_ik and through view j by H_jk H_ij land at the same place in view k (residual in pixels,
+    isotropic noise sigma). A constraint between the three pairs' models, not a new measurement."""
+    slots = []
+    for key in pm_ij.model.H_keys(k_ij) + pm_jk.model.H_keys(k_jk) + pm_ik.model.H_keys(k_ik):
+        if key not in slots:
+            slots.append(key)
+    noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(x), sigma)
+    return gtsam.CustomFactor(noise, slots, partial(_composition_error, pm_ij, k_ij, pm_jk, k_jk, pm_ik, k_ik,
+                                                    np.asarray(x, dtype=float), slots))
+
+
+def transfer_whitening(Fik: np.ndarray, Fjk: np.ndarray, xi, xj) -> np.ndarray:
+    """(M, 2, 2) matrices W with W^T W = (A A^T + B B^T + I)^-1: the transfer residual's noise, in
+    units of the points' sigma, from the noise of x_i (A = d x_k / d x_i), x_j (B) and x_k (I)."""
+    Xi = np.column_stack([xi, np.ones(len(xi))])
+    Xj = np.column_stack([xj, np.ones(len(xj))])
+    l1, l2 = Xi @ Fik.T, Xj @ Fjk.T
+    p, Jp = _dehomogenize(np.cross(l1, l2))
+    # d y / d x_i = -[l2]_x F_ik[:, :2]; d y / d x_j = [l1]_x F_jk[:, :2]
+    S = lambda L: np.stack([np.cross(L, e) for e in np.eye(3)], axis=-1)  # noqa: E731  S(L) v = L x v
+    A = np.einsum("mab,mbc->mac", Jp, -np.einsum("mab,bc->mac", S(l2), Fik[:, :2]))
+    B = np.einsum("mab,mbc->mac", Jp, np.einsum("mab,bc->mac", S(l1), Fjk[:, :2]))
+    C = A @ np.swapaxes(A, 1, 2) + B @ np.swapaxes(B, 1, 2) + np.eye(2)
+    L = np.linalg.cholesky(np.linalg.inv(C))  # L L^T = C^-1, so W = L^T
+    return np.swapaxes(L, 1, 2)
+
+
+def _transfer_error(pm_ik, pm_jk, xi, xj, xk, W, slots, this, values, H):
+    want = H is not None
+    Fik, dik = pm_ik.F(values, want)
+    Fjk, djk = pm_jk.F(values, want)
+    Xi = np.column_stack([xi, np.ones(len(xi))])
+    Xj = np.column_stack([xj, np.ones(len(xj))])
+    l1, l2 = Xi @ Fik.T, Xj @ Fjk.T  # epipolar lines in view k
+    y = np.cross(l1, l2)
+    p, Jp = _dehomogenize(y)
+    Jp = np.einsum("mab,mbc->mac", W, Jp)
+    r = np.einsum("mab,mb->ma", W, p - xk).ravel()
+    if want:
+        # d y = d l1 x l2 + l1 x d l2 = -[l2]_x d l1 + [l1]_x d l2; d l = (I kron x^T) d vec(F)
+        def skews(L):
+            S = np.zeros((len(L), 3, 3))
+            S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -L[:, 2], L[:, 1], -L[:, 0]
+            S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = L[:, 2], -L[:, 1], L[:, 0]
+            return S
+
+        dl1 = np.einsum("ab,mc->mabc", np.eye(3), Xi).reshape(len(xi), 3, 9)
+        dl2 = np.einsum("ab,mc->mabc", np.eye(3), Xj).reshape(len(xj), 3, 9)
+        A1 = -np.einsum("mab,mbc->mac", Jp, np.einsum("mab,mbc->mac", skews(l2), dl1)).reshape(-1, 9)
+        A2 = np.einsum("mab,mbc->mac", Jp, np.einsum("mab,mbc->mac", skews(l1), dl2)).reshape(-1, 9)
+        blocks = {}
+        for D, key in zip(dik, pm_ik.model.F_keys()):
+            blocks[key] = blocks.get(key, 0) + A1 @ D
+        for D, key in zip(djk, pm_jk.model.F_keys()):
+            blocks[key] = blocks.get(key, 0) + A2 @ D
+        for n, key in enumerate(slots):
+            H[n] = blocks[key]
+    return r
+
+
+def epipolar_transfer_factor(pm_ik: PixelModel, pm_jk: PixelModel, xi, xj, xk, sigma: float, W=None):
+    """Link by epipolar transfer (as GTSAM's TransferFactor): the point of view k predicted from its
+    matches in views i and j, (F_ik x_i) x (F_jk x_j), against the observed x_k, pixels.
+
+    ``W`` (M, 2, 2) whitens each point's residual for the noise of all three observations (see
+    :func:`transfer_whitening`; fixed, computed once from initial F's); None = identity."""
+    if W is None:
+        W = np.broadcast_to(np.eye(2), (len(xi), 2, 2))
+    slots = []
+    for key in pm_ik.model.F_keys() + pm_jk.model.F_keys():
+        if key not in slots:
+            slots.append(key)
+    noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(xi), sigma)
+    return gtsam.CustomFactor(noise, slots, partial(_transfer_error, pm_ik, pm_jk, np.asarray(xi, float),
+                                                    np.asarray(xj, float), np.asarray(xk, float), W, slots))

@@ -32,6 +32,7 @@ class TwoViewResult:
             all points plus each H on its plane).
         prior_cost: the priors' part of the objective at the estimate (sum of squared whitened
             residuals times sigma^2, pixels squared), reported apart from final_cost.
+        robust_cost: with a robust loss, sum_i rho(residuals_i), pixels squared (0 without one).
         method, parameterization, sigma: as estimated (sigma in pixels).
     """
 
@@ -50,6 +51,7 @@ class TwoViewResult:
     parameterization: str
     sigma: float
     prior_cost: float = 0.0
+    robust_cost: float = 0.0
     _state: dict = field(default=None, repr=False, compare=False)
 
     # -- uncertainty (first order, from gtsam.Marginals; see fhgraph.uncertainty) -----------------
@@ -103,6 +105,7 @@ class TwoViewResult:
             "final_cost": float(self.final_cost),
             "cost_history": [float(c) for c in self.cost_history],
             "prior_cost": float(self.prior_cost),
+            "robust_cost": float(self.robust_cost),
             "method": self.method,
             "parameterization": self.parameterization,
             "sigma": float(self.sigma),

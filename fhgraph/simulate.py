@@ -23,7 +23,7 @@ import numpy as np
 from ._checks import as_rng
 from .geometry import fundamental_from_cameras, homography_from_plane, project
 
-__all__ = ["Scene", "simulate"]
+__all__ = ["Scene", "SequenceScene", "simulate", "simulate_sequence"]
 
 
 @dataclass
@@ -184,3 +184,86 @@ def simulate(
         planes=planes,
         sigma=float(sigma),
     )
+
+
+@dataclass
+class SequenceScene:
+    """A synthetic multi-view sequence: every point seen in every view.
+
+    x: (V, N, 2) noisy pixels; x_true: (V, N, 2); labels: (N,) global plane ids (-1 none); P: V
+    cameras (3, 4); X: (N, 3); planes: dict id -> (4,); sigma: pixels. ``F(i, j)`` and ``H(i, j, k)``
+    give the true matrices of a pair.
+    """
+
+    x: np.ndarray
+    x_true: np.ndarray
+    labels: np.ndarray
+    P: list
+    X: np.ndarray
+    planes: dict
+    sigma: float
+
+    def F(self, i: int, j: int) -> np.ndarray:
+        return fundamental_from_cameras(self.P[i], self.P[j])
+
+    def H(self, i: int, j: int, k: int) -> np.ndarray:
+        return homography_from_plane(self.P[i], self.P[j], self.planes[k])
+
+    def with_noise(self, sigma: float, rng=None) -> "SequenceScene":
+        rng = as_rng(rng)
+        return SequenceScene(x=self.x_true + sigma * rng.standard_normal(self.x_true.shape), x_true=self.x_true,
+                             labels=self.labels, P=self.P, X=self.X, planes=self.planes, sigma=float(sigma))
+
+
+def simulate_sequence(n_views: int = 4, n_planes: int = 2, *, sigma: float = 1.0, points_per_plane: int = 20,
+                      off_plane_points: int = 20, step_degrees: float = 10.0, rng=None) -> SequenceScene:
+    """Views on an arc around the scene (radius 10, ``step_degrees`` apart, elevation jittered),
+    all looking at the origin; planes and points as in :func:`simulate` (normals within 70 degrees
+    of every view's direction); one focal length putting all points in [-256, 256]^2."""
+    if not isinstance(n_views, (int, np.integer)) or n_views < 2:
+        raise ValueError(f"n_views: expected an integer >= 2, got {n_views!r}")
+    rng = as_rng(rng)
+    cos70 = np.cos(np.deg2rad(70.0))
+    for _ in range(10_000):
+        az0, el = rng.uniform(0, 2 * np.pi), rng.uniform(-0.3, 0.3)
+        Cs = []
+        for v in range(n_views):
+            az = az0 + np.deg2rad(step_degrees) * v
+            e = el + 0.05 * rng.standard_normal()
+            Cs.append(10.0 * np.array([np.cos(az) * np.cos(e), np.sin(az) * np.cos(e), np.sin(e)]))
+        Rs = [_look_at(C, 0.3 * rng.standard_normal(3)) for C in Cs]
+        pts, labs, planes = [], [], {}
+        ok = True
+        for k in range(n_planes):
+            c = rng.uniform(-2.0, 2.0, 3)
+            for _ in range(1000):
+                n = _unit(rng)
+                if all(abs(n @ (C - c)) / np.linalg.norm(C - c) >= cos70 for C in Cs):
+                    break
+            else:
+                ok = False
+                break
+            a = np.cross(n, _unit(rng))
+            a /= np.linalg.norm(a)
+            b = np.cross(n, a)
+            st = rng.uniform(-2.0, 2.0, (points_per_plane, 2))
+            pts.append(c + st[:, :1] * a + st[:, 1:] * b)
+            labs.append(np.full(points_per_plane, k))
+            planes[k] = np.append(n, -n @ c)
+        if not ok:
+            continue
+        pts.append(rng.uniform(-3.0, 3.0, (off_plane_points, 3)))
+        labs.append(np.full(off_plane_points, -1))
+        X = np.vstack(pts)
+        if min(_depths(R, C, X).min() for R, C in zip(Rs, Cs)) < 1.0:
+            continue
+        break
+    else:  # pragma: no cover
+        raise RuntimeError("simulate_sequence: could not draw a valid scene")
+    Ps = [R @ np.hstack([np.eye(3), -C[:, None]]) for R, C in zip(Rs, Cs)]
+    f = 256.0 / max(np.abs(project(P, X)).max() for P in Ps)
+    K = np.diag([f, f, 1.0])
+    Ps = [K @ P for P in Ps]
+    xt = np.stack([project(P, X) for P in Ps])
+    return SequenceScene(x=xt + sigma * rng.standard_normal(xt.shape), x_true=xt,
+                         labels=np.concatenate(labs).astype(int), P=Ps, X=X, planes=planes, sigma=float(sigma))

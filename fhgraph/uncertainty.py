@@ -44,8 +44,13 @@ def marginals(result, gauge_direction=None):
     """(gtsam.Marginals, {name: key}) of an estimate; names as in :func:`_variables`."""
     st = _require(result)
     problem = st["problem"]
-    graph = problem.graph(gauge_direction)
-    values = problem.values(st["params"])
+    linked = st.get("linked")
+    if linked is not None:  # a pair of a linked ViewGraph: marginals of the whole graph
+        if gauge_direction is not None:
+            raise ValueError("gauge_direction: not supported for pairs of a linked graph")
+        graph, values = linked.graph(), linked.values()
+    else:
+        graph, values = problem.graph(gauge_direction), problem.values(st["params"])
     return gtsam.Marginals(graph, values), {name: key for name, key, _ in _variables(problem)}
 
 

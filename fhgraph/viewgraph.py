@@ -1,0 +1,327 @@
+"""Many view pairs in one graph: :class:`ViewGraph`.
+
+Each pair (i, j) keeps its own variables (e2, R, v_k: the joint two-view model, keys of pair index
+p), its own data factors and gauge prior. With ``link=True`` the pairs are tied by:
+
+* **homography composition** - for views i < j < k whose three pairs are in the graph and a plane q
+  labelled in all three: H_ik x ~ H_jk H_ij x for the plane's points x of view i, residual in view
+  k in pixels with isotropic ``link_sigma`` (default: the graph's sigma). It is a constraint between
+  the pairs' models, not a new measurement;
+* **epipolar transfer** - for tracks seen in views i < j < k: the point predicted in view k from
+  views i and j, (F_ik x_i) x (F_jk x_j), against the observed x_k, pixels, noise ``sigma`` (as
+  GTSAM's TransferFactor), each point whitened for the noise of all three observations (to first
+  order, with weights fixed at the per-pair estimates: near-parallel epipolar lines amplify noise). Used only where the three camera centres are far from collinear: when
+  the epipoles of views i and j in view k are less than ``min_transfer_angle`` degrees apart (seen
+  from a pinhole of focal length equal to the image extent), the triplet is skipped and reported in
+  ``ViewGraphResult.skipped`` (forward motion along a corridor is the typical case).
+
+Weighting. Each image observation enters every pair that uses it, so the pairwise data terms count
+it up to (track length - 1) times, which makes the linked covariances too small. ``weighting="split"``
+(needs ``tracks``) divides each observation's information among the pairs that use it: the
+residual of a point in pair (i, j) is scaled by 1 / sqrt((m_i + m_j) / 2), with m_v the number of
+pairs of the graph that contain this track's observation in view v. ``weighting="none"`` counts
+every pair fully (the plain sum of the per-pair costs).
+
+Elimination: GTSAM's COLAMD ordering on the sparse graph; pairs only share factors with pairs of
+common triplets, so the cost grows about linearly with the number of pairs for a sequence.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from . import _checks as chk
+from . import factors as fac
+from ._estimate import _cost_terms, estimate
+from ._solve import Status, solve
+from .geometry import left_null_vector, normalize_matrix, normalize_vector
+from .options import as_options
+from .result import TwoViewResult
+
+__all__ = ["ViewGraph", "ViewGraphResult"]
+
+
+@dataclass
+class _Pair:
+    i: int
+    j: int
+    x1: np.ndarray
+    x2: np.ndarray
+    labels: np.ndarray
+    tracks: np.ndarray | None
+    priors: list
+
+
+@dataclass
+class LinkedGraph:
+    """Picklable description of a linked graph: the pairs' problems and the links (arrays only)."""
+
+    problems: list
+    params: list
+    composition: list = field(default_factory=list)  # (p_ij, k_ij, p_jk, k_jk, p_ik, k_ik, x (M, 2))
+    transfer: list = field(default_factory=list)  # (p_ik, p_jk, xi, xj, xk, W)
+    link_sigma: float = 1.0
+    sigma: float = 1.0
+
+    def pixel_model(self, p: int) -> fac.PixelModel:
+        pr = self.problems[p]
+        return fac.PixelModel(pr.model(), pr.T1, pr.T2)
+
+    def link_factors(self) -> list:
+        out = []
+        pms = {}
+
+        def pm(p):
+            if p not in pms:
+                pms[p] = self.pixel_model(p)
+            return pms[p]
+
+        for p_ij, k_ij, p_jk, k_jk, p_ik, k_ik, x in self.composition:
+            out.append(fac.homography_composition_factor(pm(p_ij), k_ij, pm(p_jk), k_jk, pm(p_ik), k_ik, x,
+                                                         self.link_sigma))
+        for p_ik, p_jk, xi, xj, xk, W in self.transfer:
+            out.append(fac.epipolar_transfer_factor(pm(p_ik), pm(p_jk), xi, xj, xk, self.sigma, W))
+        return out
+
+    def graph(self, with_links: bool = True, with_priors: bool = True) -> gtsam.NonlinearFactorGraph:
+        g = gtsam.NonlinearFactorGraph()
+        for pr in self.problems:
+            for f in pr.data_factors() + pr.gauge_factors():
+                g.add(f)
+            if with_priors:
+                for prior in pr.priors:
+                    for f in prior.factors(pr):
+                        g.add(f)
+        if with_links:
+            for f in self.link_factors():
+                g.add(f)
+        return g
+
+    def values(self, params=None) -> gtsam.Values:
+        v = gtsam.Values()
+        for pr, p in zip(self.problems, params or self.params):
+            v.insert(pr.values(p))
+        return v
+
+
+@dataclass
+class ViewGraphResult:
+    """Result of :meth:`ViewGraph.optimize`.
+
+    pairs: dict (i, j) -> :class:`TwoViewResult` (same fields and covariance queries as
+    :func:`fhgraph.estimate`'s; covariances come from the whole linked graph). status, iterations,
+    cost_history (whole objective, pixels squared), initial_cost / final_cost (sum over pairs of
+    cost (16), pixels squared, unweighted), link_cost (the links' part of the objective at the
+    estimate), links: counts per link type, skipped: triplets left out, with the reason.
+    """
+
+    pairs: dict
+    status: Status
+    iterations: int
+    initial_cost: float
+    final_cost: float
+    link_cost: float
+    cost_history: list
+    links: dict
+    skipped: list
+
+
+class ViewGraph:
+    """Several view pairs, optionally linked, solved as one GTSAM graph.
+
+    Args:
+        sigma: noise of the image points, pixels.
+        parameterization: "reduced" or "full", for every pair.
+    """
+
+    def __init__(self, *, sigma=1.0, parameterization: str = "reduced"):
+        self.sigma = chk.check_sigma(sigma)
+        self.parameterization = chk.check_choice(parameterization, "parameterization", ("reduced", "full"))
+        self._pairs: dict = {}
+
+    @property
+    def pairs(self) -> list:
+        """The (i, j) pairs added, in insertion order."""
+        return list(self._pairs)
+
+    def add_pair(self, i: int, j: int, x_i, x_j, labels, *, tracks=None, priors=None) -> None:
+        """Add the matches of views i and j.
+
+        Args:
+            i, j: view indices (integers >= 0, i != j; stored as i < j, the points swapped if needed).
+            x_i, x_j: (N, 2) pixel coordinates in views i and j.
+            labels: (N,) global plane ids shared by all pairs (-1 = on no plane).
+            tracks: optional (N,) global track (3D point) ids, needed for epipolar transfer links
+                and for ``weighting="split"``.
+            priors: optional priors of this pair, as for :func:`fhgraph.estimate`.
+        """
+        for name, v in (("i", i), ("j", j)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise ValueError(f"{name}: expected a view index >= 0, got {v!r}")
+        if i == j:
+            raise ValueError(f"i, j: expected two different views, got {i} and {j}")
+        x_i, x_j = chk.check_pair(x_i, x_j)
+        labels = chk.check_labels(labels, len(x_i))
+        if tracks is not None:
+            tracks = np.asarray(tracks)
+            if tracks.shape != (len(x_i),) or not np.issubdtype(tracks.dtype, np.integer):
+                raise ValueError(f"tracks: expected ({len(x_i)},) integer track ids, got shape {tracks.shape}")
+            if len(np.unique(tracks)) != len(tracks):
+                raise ValueError("tracks: expected distinct track ids within a pair")
+        if i > j:
+            i, j, x_i, x_j = j, i, x_j, x_i
+        if (int(i), int(j)) in self._pairs:
+            raise ValueError(f"i, j: the pair ({i}, {j}) is already in the graph")
+        self._pairs[(int(i), int(j))] = _Pair(int(i), int(j), x_i, x_j, labels, tracks, list(priors or []))
+
+    # ----------------------------------------------------------------------------------------
+    def _weights(self, pairs: list) -> dict:
+        """Per pair, per point 1 / sqrt(mean over the two views of the number of pairs using it)."""
+        count = {}
+        for P in pairs:
+            if P.tracks is None:
+                raise ValueError(f"weighting: 'split' needs tracks for every pair; pair ({P.i}, {P.j}) has none")
+            for t in P.tracks:
+                for v in (P.i, P.j):
+                    count[(v, int(t))] = count.get((v, int(t)), 0) + 1
+        out = {}
+        for P in pairs:
+            m = np.array([(count[(P.i, int(t))] + count[(P.j, int(t))]) / 2 for t in P.tracks])
+            out[(P.i, P.j)] = 1.0 / np.sqrt(m)
+        return out
+
+    def optimize(self, link: bool = True, *, links=("homography", "transfer"), link_sigma=None,
+                 weighting: str = "none", min_transfer_angle: float = 5.0, options=None) -> ViewGraphResult:
+        """Estimate every pair (jointly, as :func:`fhgraph.estimate`), then solve the whole graph.
+
+        Args:
+            link: add links between pairs (else the pairs are independent; the same estimates as
+                per-pair :func:`fhgraph.estimate`).
+            links: which link types: "homography" (composition) and/or "transfer" (epipolar).
+            link_sigma: sigma of the composition links, pixels (default: the graph's sigma).
+            weighting: "none" or "split" (see the module docstring).
+            min_transfer_angle: degrees; triplets whose camera centres look more collinear are not
+                given transfer links.
+            options: :class:`SolverOptions` or a dict.
+        """
+        if not self._pairs:
+            raise ValueError("ViewGraph: no pairs; add_pair first")
+        links = tuple(links)
+        bad = [k for k in links if k not in ("homography", "transfer")]
+        if bad:
+            raise ValueError(f"links: expected 'homography' and/or 'transfer', got {bad}")
+        weighting = chk.check_choice(weighting, "weighting", ("none", "split"))
+        link_sigma = self.sigma if link_sigma is None else chk.check_sigma(link_sigma, "link_sigma")
+        opts = as_options(options)
+        pairs = list(self._pairs.values())
+        index = {(P.i, P.j): p for p, P in enumerate(pairs)}
+        weights = self._weights(pairs) if weighting == "split" else {}
+        problems, params, singles = [], [], []
+        for p, P in enumerate(pairs):
+            try:
+                r = estimate(P.x1, P.x2, P.labels, sigma=self.sigma, parameterization=self.parameterization,
+                             options=opts, priors=P.priors)
+            except ValueError as exc:
+                raise type(exc)(f"pair ({P.i}, {P.j}): {exc}") from exc
+            pr = copy.copy(r._state["problem"])
+            pr.pair = p
+            if weighting == "split":
+                w = weights[(P.i, P.j)]
+                pr.weights = {"off": w[P.labels < 0]}
+                for k, pid in enumerate(pr.plane_ids):
+                    pr.weights[k] = w[P.labels == pid]
+            problems.append(pr)
+            params.append(r._state["params"])
+            singles.append(r)
+        lg = LinkedGraph(problems=problems, params=params, link_sigma=link_sigma, sigma=self.sigma)
+        skipped = []
+        if link:
+            self._add_links(lg, pairs, index, singles, links, min_transfer_angle, skipped)
+        graph = lg.graph()
+        initial = lg.values()
+        out = solve(graph, initial, opts)
+        final = [pr.read(out.values) for pr in problems]
+        lg.params = final
+        data_graph = lg.graph(with_links=False)
+        link_cost = 2.0 * (graph.error(out.values) - data_graph.error(out.values)) * self.sigma**2
+        results, c0, c1 = {}, 0.0, 0.0
+        for p, (P, pr) in enumerate(zip(pairs, problems)):
+            res = self._pair_result(P, pr, params[p], final[p], lg, out)
+            results[(P.i, P.j)] = res
+            c0 += res.initial_cost
+            c1 += res.final_cost
+        return ViewGraphResult(pairs=results, status=out.status, iterations=out.iterations, initial_cost=c0,
+                               final_cost=c1, link_cost=float(link_cost),
+                               cost_history=[2.0 * c * self.sigma**2 for c in out.history],
+                               links={"homography": len(lg.composition), "transfer": len(lg.transfer)},
+                               skipped=skipped)
+
+    def _add_links(self, lg, pairs, index, singles, links, min_angle, skipped):
+        views = sorted({v for P in pairs for v in (P.i, P.j)})
+        for a_, i in enumerate(views):
+            for b_, j in enumerate(views[a_ + 1:], start=a_ + 1):
+                for k in views[b_ + 1:]:
+                    if not all(key in index for key in ((i, j), (j, k), (i, k))):
+                        continue
+                    p_ij, p_jk, p_ik = index[(i, j)], index[(j, k)], index[(i, k)]
+                    if "homography" in links:
+                        pij, pjk, pik = (lg.problems[p] for p in (p_ij, p_jk, p_ik))
+                        for q in sorted(set(pij.plane_ids) & set(pjk.plane_ids) & set(pik.plane_ids)):
+                            P = pairs[p_ik]
+                            x = P.x1[P.labels == q]
+                            if len(x) < 4:
+                                P = pairs[p_ij]
+                                x = P.x1[P.labels == q]
+                            lg.composition.append((p_ij, pij.plane_ids.index(q), p_jk, pjk.plane_ids.index(q),
+                                                   p_ik, pik.plane_ids.index(q), x))
+                    if "transfer" in links:
+                        Pik, Pjk = pairs[p_ik], pairs[p_jk]
+                        if Pik.tracks is None or Pjk.tracks is None:
+                            skipped.append(((i, j, k), "transfer: no tracks"))
+                            continue
+                        angle = _epipole_angle(singles[p_ik].e2, singles[p_jk].e2, Pik.x2)
+                        if angle < min_angle:
+                            skipped.append(((i, j, k), f"transfer: camera centres nearly collinear (epipoles "
+                                                       f"{angle:.2f} deg apart in view {k})"))
+                            continue
+                        common, a_idx, b_idx = np.intersect1d(Pik.tracks, Pjk.tracks, return_indices=True)
+                        if len(common) == 0:
+                            continue
+                        xi, xj, xk = Pik.x1[a_idx], Pjk.x1[b_idx], Pik.x2[a_idx]
+                        W = fac.transfer_whitening(singles[p_ik].F, singles[p_jk].F, xi, xj)
+                        lg.transfer.append((p_ik, p_jk, xi, xj, xk, W))
+
+    def _pair_result(self, P, pr, params0, params, lg, out) -> TwoViewResult:
+        T1, T2 = pr.T1, pr.T2
+        iT2 = np.linalg.inv(T2)
+
+        def to_pixels(p):
+            Fn, Hn = pr.FH(p)
+            return normalize_matrix(T2.T @ Fn @ T1), [normalize_matrix(iT2 @ H @ T1) for H in Hn]
+
+        F0, H0 = to_pixels(params0)
+        F, Hs = to_pixels(params)
+        _, c0 = _cost_terms(F0, H0, pr.plane_ids, P.x1, P.x2, P.labels)
+        res, c1 = _cost_terms(F, Hs, pr.plane_ids, P.x1, P.x2, P.labels)
+        state = {"problem": pr, "params": params, "T1": T1, "T2": T2, "s": pr.sigma / self.sigma, "cov_scale": 1.0,
+                 "linked": lg}
+        return TwoViewResult(F=F, H=dict(zip(pr.plane_ids, Hs)), e2=normalize_vector(left_null_vector(F)),
+                             labels=P.labels, inliers=np.ones(len(P.x1), bool), residuals=res, status=out.status,
+                             iterations=out.iterations, initial_cost=c0, final_cost=c1,
+                             cost_history=[2.0 * c * self.sigma**2 for c in out.history], method="joint",
+                             parameterization=self.parameterization, sigma=self.sigma, _state=state)
+
+
+def _epipole_angle(e_a: np.ndarray, e_b: np.ndarray, x: np.ndarray) -> float:
+    """Angle in degrees between two epipoles (homogeneous, pixels) of one view, seen from a pinhole
+    at the centroid of the view's points x with a focal length equal to their extent."""
+    c = x.mean(axis=0)
+    f = max(float(np.ptp(x, axis=0).max()), 1.0)
+    K = np.array([[f, 0, c[0]], [0, f, c[1]], [0, 0, 1.0]])
+    ra, rb = np.linalg.solve(K, e_a), np.linalg.solve(K, e_b)
+    cosang = abs(ra @ rb) / (np.linalg.norm(ra) * np.linalg.norm(rb))
+    return float(np.degrees(np.arccos(min(1.0, cosang))))

@@ -1,0 +1,46 @@
+import concurrent.futures as cf
+
+import numpy as np
+import pytest
+
+import fhgraph
+from fhgraph.simulate import simulate
+
+
+def jobs(n):
+    out = []
+    for t in range(n):
+        sc = simulate(1 + t % 3, sigma=1.0, rng=t)
+        out.append((sc.x1, sc.x2, sc.labels))
+    return out
+
+
+def test_results_in_order_and_identical_with_a_process_pool():
+    js = jobs(6)
+    serial = fhgraph.estimate_many(js, progress=False)
+    with cf.ProcessPoolExecutor(max_workers=2) as ex:
+        pooled = fhgraph.estimate_many(js, executor=ex, progress=False)
+    for (x1, x2, labels), a, b in zip(js, serial, pooled):
+        one = fhgraph.estimate(x1, x2, labels)
+        np.testing.assert_allclose(a.F, one.F, atol=1e-12)
+        np.testing.assert_allclose(b.F, a.F, atol=1e-12)
+        for k in a.H:
+            np.testing.assert_allclose(b.H[k], a.H[k], atol=1e-12)
+        np.testing.assert_allclose(b.covariance_F(), a.covariance_F(), rtol=1e-9, atol=1e-16)
+
+
+def test_thread_pool_and_options_pass_through():
+    js = jobs(3)
+    with cf.ThreadPoolExecutor(max_workers=2) as ex:
+        rs = fhgraph.estimate_many(js, method="separate", options={"max_iterations": 50}, executor=ex, progress=False)
+    assert all(r.method == "separate" for r in rs)
+
+
+def test_bad_jobs_and_executor():
+    with pytest.raises(TypeError, match="executor: expected a concurrent.futures.Executor"):
+        fhgraph.estimate_many(jobs(1), executor=object())
+    with pytest.raises(TypeError, match=r"jobs\[0\]: expected a tuple \(x1, x2, labels\)"):
+        fhgraph.estimate_many([np.zeros((3, 2))])
+    x1, x2, labels = jobs(1)[0]
+    with pytest.raises(ValueError, match=r"jobs\[1\]: labels: expected shape"):
+        fhgraph.estimate_many([(x1, x2, labels), (x1, x2, labels[:-1])], progress=False)

@@ -1,0 +1,90 @@
+import numpy as np
+import pytest
+
+import fhgraph
+from fhgraph.metrics import epipolar_error, transfer_error
+from fhgraph.simulate import simulate
+
+
+@pytest.fixture(scope="module")
+def contaminated():
+    sc = simulate(2, sigma=1.0, points_per_plane=40, off_plane_points=40, rng=2)
+    x2 = sc.x2.copy()
+    rng = np.random.default_rng(0)
+    bad = rng.choice(len(x2), 12, replace=False)
+    x2[bad] += rng.normal(0, 30, (12, 2))
+    return sc, x2
+
+
+@pytest.mark.parametrize("kind,scale", [("huber", 2.0), ("cauchy", 2.0), ("tukey", 4.0)])
+def test_robust_losses_resist_gross_errors(contaminated, kind, scale):
+    sc, x2 = contaminated
+    plain = fhgraph.estimate(sc.x1, x2, sc.labels)
+    r = fhgraph.estimate(sc.x1, x2, sc.labels, robust=fhgraph.RobustLoss(kind, scale))
+    assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 0.7 * epipolar_error(plain.F, sc.x1_true, sc.x2_true)
+    he = lambda res: np.mean([transfer_error(res.H[k], sc.x1_true[sc.labels == k], sc.x2_true[sc.labels == k])
+                              for k in res.H])
+    assert he(r) < 0.5 * he(plain)
+    assert r.robust_cost == pytest.approx(np.sum(fhgraph.RobustLoss(kind, scale).rho(r.residuals)))
+    assert r.robust_cost < r.final_cost
+
+
+def test_irls_fixed_point_is_stationary_for_the_robust_cost(contaminated):
+    """Perturbing the estimate along random directions does not lower sum rho(r_i) to first order."""
+    sc, x2 = contaminated
+    loss = fhgraph.RobustLoss("cauchy", 2.0, tolerance=1e-10, max_rounds=200)
+    r = fhgraph.estimate(sc.x1, x2, sc.labels, robust=loss,
+                         options={"relative_tolerance": 1e-14, "absolute_tolerance": 0.0})
+
+    def cost(Fm, Hm):
+        res = np.zeros(len(sc.x1))
+        off = sc.labels < 0
+        res[off] = np.sqrt(fhgraph.geometry.sampson_F(Fm, sc.x1[off], x2[off]))
+        for k, Hk in Hm.items():
+            m = sc.labels == k
+            res[m] = np.sqrt(fhgraph.geometry.sampson_H(Hk, sc.x1[m], x2[m]))
+        return np.sum(loss.rho(res))
+
+    # a compatible perturbation: move the joint parameters through the problem's own model
+    st = r._state
+    pr, p = st["problem"], st["params"]
+    rng = np.random.default_rng(1)
+    T1, T2 = st["T1"], st["T2"]
+    iT2 = np.linalg.inv(T2)
+
+    def cost_params(q):
+        Fn, Hn = pr.FH(q)
+        return cost(T2.T @ Fn @ T1, {k: iT2 @ Hk @ T1 for k, Hk in zip(pr.plane_ids, Hn)})
+
+    c0 = cost_params(p)
+    assert c0 == pytest.approx(r.robust_cost, rel=1e-9)
+    plain = fhgraph.estimate(sc.x1, x2, sc.labels)._state["params"]  # where IRLS started (same frames)
+
+    def slope(q, d, h=1e-6):
+        a_ = {"e": q["e"], "R": q["R"] + h * d[:6], "v": [v + h * d[6 + 3 * k: 9 + 3 * k] for k, v in enumerate(q["v"])]}
+        b_ = {"e": q["e"], "R": q["R"] - h * d[:6], "v": [v - h * d[6 + 3 * k: 9 + 3 * k] for k, v in enumerate(q["v"])]}
+        return (cost_params(a_) - cost_params(b_)) / (2 * h)
+
+    dirs = rng.normal(size=(6, 6 + 3 * len(p["v"])))
+    at_solution = np.abs([slope(p, d) for d in dirs])
+    at_start = np.abs([slope(plain, d) for d in dirs])
+    assert at_solution.max() < 1e-4 * at_start.max()
+
+
+def test_no_outliers_robust_equals_plain_for_tiny_residuals():
+    sc = simulate(1, sigma=0.0, rng=3)
+    a = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+    b = fhgraph.estimate(sc.x1, sc.x2, sc.labels, robust=fhgraph.RobustLoss("huber", 1.0))
+    np.testing.assert_allclose(a.F, b.F, atol=1e-10)
+
+
+def test_robust_misuse():
+    with pytest.raises(ValueError, match="kind: expected one of 'huber', 'cauchy', 'tukey'"):
+        fhgraph.RobustLoss("l1")
+    with pytest.raises(ValueError, match="scale: expected a positive number of pixels"):
+        fhgraph.RobustLoss("huber", -1)
+    sc = simulate(1, sigma=1.0, rng=3)
+    with pytest.raises(TypeError, match="robust: expected a fhgraph.RobustLoss"):
+        fhgraph.estimate(sc.x1, sc.x2, sc.labels, robust="huber")
+    with pytest.raises(ValueError, match="robust: the linear method takes no robust loss"):
+        fhgraph.estimate(sc.x1, sc.x2, sc.labels, method="linear", robust=fhgraph.RobustLoss())
