@@ -20,10 +20,10 @@ Three measurements, all times wall clock (``time.perf_counter``) in milliseconds
    ``resource.getrusage`` maxrss increase and the ``tracemalloc`` peak of Python/numpy allocations
    (in a separate, untimed call). The slope of log(time) vs log(N) is fitted. Two modes: the
    default call, and the call with ``initial={"F": eight_point(x1, x2)}`` (8-point timed too), which
-   skips the plane-plus-parallax F candidates: ``plane_parallax_F`` takes a full SVD
-   (``full_matrices=True``) of an (N - n_k) x 3 matrix, whose U is (N - n_k)^2 doubles, so the default
-   call is quadratic in N in time and memory; default sizes whose U would not fit comfortably in
-   the available memory are not run (and say so).
+   skips the default initialization's plane-plus-parallax F candidates and so shows their cost
+   (an earlier ``plane_parallax_F`` took a full SVD of an (N - n_k) x 3 matrix, quadratic in N in time
+   and memory). A size whose peak memory, extrapolated from the smaller ones, would exceed a quarter
+   of the available memory is not run; it is listed with its extrapolated time.
 
 If the joint estimate takes more than twice PoseLib's time, it is profiled with cProfile and the
 profile is summarized in the results.
@@ -52,7 +52,11 @@ import time
 import tracemalloc
 from pathlib import Path
 
-import numpy as np
+# One BLAS thread (PoseLib and GTSAM run single-threaded; on a shared 2-CPU machine OpenBLAS threads
+# make numpy timings erratic). Set OPENBLAS_NUM_THREADS in the environment to override.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
@@ -154,6 +158,8 @@ def bench_poselib(reps: int, seed: int) -> dict:
         "ratio_joint_over_poselib_refine": med["joint"] / med["poselib_refine"],
         "ratio_separate_over_poselib_total": med["separate"] / med["poselib_total"],
         "ratio_joint_8pt_init_over_poselib_total": med["joint_8pt_init"] / med["poselib_total"],
+        "ratio_of_minima_joint_over_poselib_total": min(t["joint"]) / min(t["poselib_total"]),
+        "ratio_of_minima_joint_over_poselib_refine": min(t["joint"]) / min(t["poselib_refine"]),
         "iterations": {"joint": rj.iterations, "separate": rs.iterations, "poselib_F_then_H": its},
         "accuracy": {"joint": _accuracy(rj.F, rj.H, sc), "separate": _accuracy(rs.F, rs.H, sc),
                      "poselib": _accuracy(Fp, Hp, sc)},
@@ -266,40 +272,51 @@ def _mem_available_bytes() -> float:
         return 1024.0 * int(re.search(r"^MemAvailable:\s+(\d+)", f.read(), re.M).group(1))
 
 
-def predicted_parallax_svd_bytes(n: int) -> float:
-    """Bytes of the largest U of the full SVD in ``plane_parallax_F``: ((N - N/4)^2 doubles)."""
-    return 8.0 * (n - n // 4) ** 2
+def _extrapolate(rows: list, n: int, key) -> float | None:
+    """Power-law extrapolation of key(row) to size n from the two largest measured rows."""
+    if len(rows) < 2:
+        return None
+    (n0, y0), (n1, y1) = [(r["n"], max(key(r), 1e-3)) for r in rows[-2:]]
+    b = np.log(y1 / y0) / np.log(n1 / n0)
+    return float(y1 * (n / n1) ** max(b, 1.0))
 
 
-def bench_scaling(sizes, seed: int, modes=("default", "eight_point_init")) -> dict:
-    """Each (mode, N) in a subprocess; default-mode sizes that would exhaust memory are not run."""
+def bench_scaling(sizes, seed: int, modes=("default", "eight_point_init"), budget_s: float = 10.0) -> dict:
+    """Each (mode, N) in a subprocess, sizes ascending.
+
+    Before each size its time and peak RSS are extrapolated from the two largest measured sizes (power
+    law, exponent at least 1); a size whose predicted peak exceeds a quarter of the available memory
+    is not run (recorded with the prediction), and the repetitions are chosen to take about
+    ``budget_s`` seconds.
+    """
     out = {"rows": [], "skipped": [], "slope_log_time_vs_log_N": {}}
     for mode in modes:
-        for n in sizes:
-            reps = int(np.clip(200_000 // n, 3, 30))
+        done = []
+        for n in sorted(sizes):
+            t_pred = _extrapolate(done, n, lambda r: r["time_ms"]["median"])
+            m_pred = _extrapolate(done, n, lambda r: r["peak_rss_delta_mib"] or r["maxrss_delta_mib"])
+            avail = _mem_available_bytes() / 2**20
+            if m_pred is not None and m_pred > 0.25 * avail:
+                out["skipped"].append({"n": n, "mode": mode, "predicted_ms": t_pred, "predicted_peak_mib": m_pred,
+                                       "reason": f"predicted peak RSS {m_pred / 1024:.1f} GiB > 1/4 of the "
+                                                 f"{avail / 1024:.1f} GiB available"})
+                print(f"  {mode} N={n}: skipped ({out['skipped'][-1]['reason']})", flush=True)
+                continue
+            reps = int(np.clip(1e3 * budget_s / t_pred, 3, 30)) if t_pred else 30
             traced = True
-            if mode == "default":
-                need = predicted_parallax_svd_bytes(n)
-                avail = _mem_available_bytes()
-                if need > 0.35 * avail:
-                    out["skipped"].append({"n": n, "mode": mode, "reason": (
-                        f"plane_parallax_F's full SVD would allocate a {n - n // 4}^2 U matrix "
-                        f"({need / 2**30:.1f} GiB; {avail / 2**30:.1f} GiB available)")})
-                    print(f"  {mode} N={n}: skipped ({out['skipped'][-1]['reason']})", flush=True)
-                    continue
-                if need > 2**30:
-                    reps, traced = 1, False
+            if t_pred and t_pred > 1e3 * budget_s:
+                reps, traced = 1, False
             cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(n), "--reps", str(reps),
                    "--seed", str(seed), "--mode", mode] + ([] if traced else ["--no-tracemalloc"])
             env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
             proc = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
             row = json.loads(proc.stdout.strip().splitlines()[-1])
+            done.append(row)
             out["rows"].append(row)
             print(f"  {mode} N={n}: {row['time_ms']['median']:.1f} ms, peak RSS +{row['peak_rss_delta_mib']:.1f} MiB",
                   flush=True)
-        rows = [r for r in out["rows"] if r["mode"] == mode]
-        n = np.array([r["n"] for r in rows], float)
-        t = np.array([r["time_ms"]["median"] for r in rows])
+        n = np.array([r["n"] for r in done], float)
+        t = np.array([r["time_ms"]["median"] for r in done])
         fit = {}
         if len(n) >= 2:
             fit["all"] = float(np.polyfit(np.log(n), np.log(t), 1)[0])
@@ -382,9 +399,10 @@ def profile_joint(calls: int, seed: int) -> dict:
     total = None
     phases = []
     for label, name, frag in PHASES:
-        hits = [(v[1], v[2], v[3]) for (fn, _, fname), v in st.stats.items() if fname == name and frag in fn]
-        if not hits and "optimize" == name:
-            hits = [(v[1], v[2], v[3]) for (fn, _, fname), v in st.stats.items() if "optimize" in fname and fn == "~"]
+        if frag == "~":  # a C++ builtin: cProfile names it "<built-in method ...name>" in file "~"
+            hits = [(v[1], v[2], v[3]) for (fn, _, fname), v in st.stats.items() if fn == "~" and name in fname]
+        else:
+            hits = [(v[1], v[2], v[3]) for (fn, _, fname), v in st.stats.items() if fname == name and frag in fn]
         if not hits:
             continue
         ncalls, tt, ct = (sum(h[i] for h in hits) for i in range(3))
@@ -400,6 +418,15 @@ def profile_joint(calls: int, seed: int) -> dict:
 
 
 # -- output -------------------------------------------------------------------------------------
+def _version(dist: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return "?"
+
+
 def meta() -> dict:
     cpu = "?"
     try:
@@ -407,14 +434,13 @@ def meta() -> dict:
             cpu = re.search(r"model name\s*:\s*(.*)", f.read()).group(1)
     except (OSError, AttributeError):
         pass
-    import gtsam
     import poselib
 
     return {"date": time.strftime("%Y-%m-%d %H:%M:%S"), "python": platform.python_version(),
             "platform": platform.platform(), "cpu": cpu, "cpus": os.cpu_count(),
             "loadavg_at_start": os.getloadavg(), "numpy": np.__version__,
-            "gtsam": getattr(gtsam, "__version__", "?"), "poselib": getattr(poselib, "__version__", "?"),
-            "fhgraph": fhgraph.__version__}
+            "gtsam": _version("gtsam"), "poselib": getattr(poselib, "__version__", _version("poselib")),
+            "fhgraph": fhgraph.__version__, "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS")}
 
 
 def markdown(res: dict) -> str:
@@ -422,7 +448,9 @@ def markdown(res: dict) -> str:
     L = ["# fhgraph speed benchmark", "",
          f"{m['date']}, {m['cpu']} ({m['cpus']} CPUs, load average at start "
          f"{', '.join(f'{x:.2f}' for x in m['loadavg_at_start'])}), Python {m['python']}, numpy {m['numpy']}, "
-         f"gtsam {m['gtsam']}, poselib {m['poselib']}. Times are wall clock, milliseconds.", ""]
+         f"gtsam {m['gtsam']}, poselib {m['poselib']}, OPENBLAS_NUM_THREADS={m['OPENBLAS_NUM_THREADS']}. "
+         "Times are wall clock, milliseconds. The machine is shared with other work, so single timings "
+         "are noisy; medians of interleaved runs are the numbers to compare.", ""]
     p = res.get("poselib")
     if p:
         L += [f"## 1. Joint estimate vs PoseLib ({p['n_matches']} matches: 3 planes x 100 + 100 off-plane, "
@@ -441,6 +469,9 @@ def markdown(res: dict) -> str:
         acc = p["accuracy"]
         L += ["", f"- ratio joint / PoseLib (incl. linear estimates): **{p['ratio_joint_over_poselib_total']:.1f}x**",
               f"- ratio joint / PoseLib refinement only: **{p['ratio_joint_over_poselib_refine']:.1f}x**",
+              f"- the same two ratios from the minimum times (least disturbed by other load): "
+              f"{p['ratio_of_minima_joint_over_poselib_total']:.1f}x and "
+              f"{p['ratio_of_minima_joint_over_poselib_refine']:.1f}x",
               f"- ratio joint with 8-point initial F / PoseLib (incl. linear): "
               f"{p['ratio_joint_8pt_init_over_poselib_total']:.1f}x",
               f"- ratio fhgraph separate / PoseLib (incl. linear): {p['ratio_separate_over_poselib_total']:.1f}x",
@@ -477,7 +508,8 @@ def markdown(res: dict) -> str:
         L += ["## 3. Scaling of the joint estimate (3 planes of N/4 points + N/4 off-plane, sigma 1 px)", "",
               "Each (mode, N) in a fresh subprocess. default = `fhgraph.estimate(x1, x2, labels)`; "
               "eight_point_init = `fhgraph.estimate(x1, x2, labels, initial={'F': eight_point(x1, x2)})` "
-              "with the 8-point call timed (skips the plane-plus-parallax F candidates). "
+              "with the 8-point call timed (skips the plane-plus-parallax F candidates of the default "
+              "initialization; where the two modes agree, that initialization costs no more than the 8-point F). "
               "Peak RSS = VmHWM (reset before the call) - VmRSS before the call; maxrss = getrusage "
               "increase (0 when the process peak was set earlier, e.g. by simulate); tracemalloc = peak "
               "of traced Python/numpy allocations (separate call; '-' = not run).", "",
@@ -492,7 +524,8 @@ def markdown(res: dict) -> str:
                      f"{'n/a' if pr is None else f'{pr:.1f}'} | {r['maxrss_delta_mib']:.1f} | "
                      f"{'-' if tm is None else f'{tm:.1f}'} | {r['F_err_px']:.4f} |")
         for k in sc["skipped"]:
-            L.append(f"| {k['mode']} | {k['n']} | not run: {k['reason']} | | | | | | | | |")
+            L.append(f"| {k['mode']} | {k['n']} | not run: {k['reason']}; extrapolated time "
+                     f"~{k['predicted_ms'] / 1e3:.0f} s | | | | | | | | |")
         L += [""] + [f"Fitted slope of log(time) vs log(N), {mode}: " + ", ".join(
             f"{k}: **{v:.2f}**" for k, v in fit.items()) for mode, fit in sc["slope_log_time_vs_log_N"].items()]
         L += ["", "![scaling](speed_scaling.png)", ""]

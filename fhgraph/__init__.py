@@ -4,13 +4,14 @@ Every H_k is compatible with F by construction (H_k^T F skew-symmetric): F = [e2
 H_k = A_F - e2 v_k^T (Chen and Suter, IEEE T-RO 2009).
 """
 
-from . import geometry, metrics, simulate
+from . import datasets, geometry, metrics, simulate
 from ._errors import DegenerateError
 from ._estimate import estimate
 from .batch import estimate_many
 from ._homography import HomographyResult, estimate_homography
 from ._solve import Status
 from .options import SolverOptions
+from .planes import PlaneDetectionOptions, detect_planes, verify_labels
 from .priors import EpipolePrior, HomographyPrior
 from .result import TwoViewResult
 from .robust import RobustLoss
@@ -23,6 +24,7 @@ __all__ = [
     "EpipolePrior",
     "HomographyPrior",
     "HomographyResult",
+    "PlaneDetectionOptions",
     "RobustLoss",
     "SolverOptions",
     "Status",
@@ -32,6 +34,9 @@ __all__ = [
     "estimate",
     "estimate_homography",
     "estimate_many",
+    "detect_planes",
+    "verify_labels",
+    "datasets",
     "geometry",
     "metrics",
     "simulate",

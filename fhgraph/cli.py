@@ -1,13 +1,158 @@
-"""The ``fhgraph`` command line."""
+"""The ``fhgraph`` command line: ``corridor``, ``sequence``, ``estimate`` and ``demo``."""
 
 from __future__ import annotations
 
 import argparse
+import csv
+import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["main"]
+__all__ = ["main", "read_matches"]
+
+
+class CLIError(Exception):
+    """A user error: printed without a traceback, exit code 2."""
+
+
+def _write_json(doc, path):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=1))
+    print(f"wrote {path}")
+
+
+def _run_sequence(seq, args, image_size=None) -> int:
+    from .evaluation import EvaluationOptions, evaluate_sequence, format_tables
+
+    pair = tuple(args.pair)
+    for v in pair:
+        if not 0 <= v < seq.n_views:
+            raise CLIError(f"--pair: view {v} is not in 0..{seq.n_views - 1}")
+    if pair[0] == pair[1]:
+        raise CLIError("--pair: expected two different views")
+    pair = tuple(sorted(pair))
+    opts = EvaluationOptions(sigma=args.sigma, samples=args.samples, plane_threshold=args.plane_threshold)
+    if args.linked and args.planes != "3d":
+        raise CLIError("--linked: needs global plane labels from the 3D points (--planes 3d)")
+    doc = evaluate_sequence(seq, planes=args.planes, image_size=image_size, options=opts,
+                            progress=not args.no_progress, linked=args.linked)
+    print(format_tables(doc, pair=pair, paper=args.paper))
+    if args.json:
+        _write_json(doc, args.json)
+    if args.plot:
+        from .evaluation_plots import plot_evaluation
+
+        for p in plot_evaluation(doc, seq, pair, args.plot):
+            print(f"wrote {p}")
+    return 0
+
+
+def _corridor(args) -> int:
+    from .datasets import corridor
+
+    args.paper = True
+    return _run_sequence(corridor(), args)
+
+
+def _sequence(args) -> int:
+    from .datasets import load_vgg
+
+    try:
+        seq = load_vgg(args.directory)
+    except (FileNotFoundError, ValueError) as exc:
+        raise CLIError(str(exc)) from None
+    size = tuple(args.image_size) if args.image_size else seq.image_size
+    if size is None:
+        raise CLIError(f"{args.directory}: no images found; give their size with --image-size W H")
+    args.paper = False
+    return _run_sequence(seq, args, image_size=size)
+
+
+def read_matches(path, label_column=None):
+    """(x1, x2, labels or None) from a CSV (header row naming x1,y1,x2,y2[,label]) or an NPZ file."""
+    path = Path(path)
+    if not path.is_file():
+        raise CLIError(f"{path}: no such file")
+    if path.suffix.lower() == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            for name in ("x1", "x2"):
+                if name not in z:
+                    raise CLIError(f"{path}: array {name!r} is missing (found {sorted(z.files)})")
+            arrays = {"x1": z["x1"], "x2": z["x2"]}
+            if label_column is not None:
+                if label_column not in z:
+                    raise CLIError(f"{path}: array {label_column!r} (--labels) is missing (found {sorted(z.files)})")
+                arrays["labels"] = z[label_column]
+        for name, a in arrays.items():
+            if not np.issubdtype(a.dtype, np.number):
+                raise CLIError(f"{path}: array {name!r} is not numeric (dtype {a.dtype})")
+            if not np.all(np.isfinite(a)):
+                raise CLIError(f"{path}: array {name!r} has NaN or inf")
+        return arrays["x1"], arrays["x2"], arrays.get("labels")
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise CLIError(f"{path}: empty file (expected a header row x1,y1,x2,y2)") from None
+        need = ["x1", "y1", "x2", "y2"] + ([label_column] if label_column else [])
+        missing = [c for c in need if c not in header]
+        if missing:
+            raise CLIError(f"{path}: line 1: missing column(s) {missing}; header is {header}")
+        idx = [header.index(c) for c in need]
+        rows = []
+        for line, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            vals = []
+            for c, k in zip(need, idx):
+                try:
+                    v = float(row[k])
+                except (IndexError, ValueError):
+                    raise CLIError(f"{path}: line {line}: column {c!r}: expected a number, got "
+                                   f"{row[k] if k < len(row) else 'nothing'!r}") from None
+                if not np.isfinite(v):
+                    raise CLIError(f"{path}: line {line}: column {c!r}: NaN or inf")
+                vals.append(v)
+            rows.append(vals)
+    if not rows:
+        raise CLIError(f"{path}: no matches after the header")
+    a = np.array(rows)
+    return a[:, 0:2], a[:, 2:4], (a[:, 4] if label_column else None)
+
+
+def _estimate(args) -> int:
+    import fhgraph
+
+    x1, x2, labels = read_matches(args.matches, args.labels)
+    if args.no_planes:
+        labels = -np.ones(len(x1), int)
+    elif labels is None:
+        from .planes import detect_planes, verify_labels
+
+        labels = detect_planes(x1, x2, sigma=args.sigma, rng=0)
+        labels, _ = verify_labels(x1, x2, labels, sigma=args.sigma)
+    try:
+        r = fhgraph.estimate(x1, x2, labels, method=args.method, sigma=args.sigma)
+    except (ValueError, TypeError) as exc:
+        raise CLIError(str(exc)) from None
+    doc = r.to_dict()
+    if args.covariance:
+        if args.method == "linear":
+            raise CLIError("--covariance: the linear method has no covariance; use --method joint or separate")
+        doc["covariance_F"] = r.covariance_F().tolist()
+        doc["covariance_H"] = {str(k): r.covariance_H(k).tolist() for k in r.H}
+        try:
+            doc["covariance_e2"] = r.covariance_e2().tolist()
+        except ValueError:
+            doc["covariance_e2_homogeneous"] = r.covariance_e2(homogeneous=True).tolist()
+    print(f"{args.method}: {len(x1)} matches, planes {sorted(r.H)}, status {r.status}, "
+          f"final cost {r.final_cost:.4g} px^2")
+    _write_json(doc, args.json)
+    return 0
 
 
 def _demo(args) -> int:
@@ -26,9 +171,43 @@ def _demo(args) -> int:
     return 0
 
 
+def _add_eval_args(p):
+    p.add_argument("--pair", nargs=2, type=int, default=[3, 4], metavar=("I", "J"),
+                   help="the pair of Table II (default 3 4)")
+    p.add_argument("--planes", choices=["3d", "2d"], default="3d",
+                   help="plane labels from RANSAC on the 3D points (global) or per-pair 2D detection")
+    p.add_argument("--sigma", type=float, default=0.5, help="corner noise, px (default 0.5)")
+    p.add_argument("--samples", type=int, default=50_000, help="Zhang distance samples each way")
+    p.add_argument("--plane-threshold", type=float, default=None,
+                   help="3D plane RANSAC distance, world units (default: 0.1 at the Corridor's scale)")
+    p.add_argument("--json", metavar="PATH", help="write the full evaluation as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write PNG pictures to DIR")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--linked", action="store_true",
+                   help="add LINKED: all pairs in one graph linked by homography composition")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="fhgraph", description="Joint estimation of F and plane homographies.")
     sub = p.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("corridor", help="the paper's Corridor experiment on the bundled data (Tables II, III, H)")
+    _add_eval_args(c)
+    c.set_defaults(func=_corridor)
+    s = sub.add_parser("sequence", help="the same evaluation on any VGG-format directory")
+    s.add_argument("directory")
+    s.add_argument("--image-size", nargs=2, type=int, metavar=("W", "H"))
+    _add_eval_args(s)
+    s.set_defaults(func=_sequence)
+    e = sub.add_parser("estimate", help="estimate F and homographies from a CSV or NPZ file of matches")
+    e.add_argument("matches", help="CSV with header x1,y1,x2,y2[,label column] or NPZ with x1, x2[, labels]")
+    g = e.add_mutually_exclusive_group()
+    g.add_argument("--labels", metavar="COLUMN", help="column (CSV) or array (NPZ) of plane labels, -1 = none")
+    g.add_argument("--no-planes", action="store_true", help="estimate F alone")
+    e.add_argument("--method", choices=["joint", "separate", "linear"], default="joint")
+    e.add_argument("--sigma", type=float, default=1.0)
+    e.add_argument("--covariance", action="store_true", help="also write the covariances")
+    e.add_argument("--json", metavar="PATH", required=True)
+    e.set_defaults(func=_estimate)
     d = sub.add_parser("demo", help="joint vs separate vs linear on a synthetic scene")
     d.add_argument("--planes", type=int, default=3)
     d.add_argument("--sigma", type=float, default=1.0)
@@ -39,7 +218,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except CLIError as exc:
+        print(f"fhgraph {args.command}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

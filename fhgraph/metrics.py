@@ -4,15 +4,18 @@
 * :func:`epipolar_error` - eq. (18): RMS over true points of the distances to the epipolar lines in
   both images (the squared distances of x2 to F x1 and of x1 to F^T x2, averaged), pixels.
 * :func:`compatibility` - ||H^T F + F^T H|| / ||H^T F|| (Frobenius); 0 for compatible F, H (eq. 1).
+* :func:`zhang_distance` - Zhang's distance between two fundamental matrices (the paper's [23]),
+  pixels, by Monte Carlo over the visible epipolar lines (see its docstring for the procedure).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ._zhang import zhang_distance
 from .geometry.normalization import to_homogeneous
 
-__all__ = ["transfer_error", "epipolar_error", "compatibility"]
+__all__ = ["transfer_error", "epipolar_error", "compatibility", "zhang_distance"]
 
 
 def transfer_error(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> float:

@@ -1,0 +1,769 @@
+"""Many view pairs in one graph (:class:`fhgraph.ViewGraph`): covariance calibration, scaling, batches.
+
+Three measurements; times are wall clock (``time.perf_counter``) in seconds or milliseconds, memory
+in MiB, image quantities in pixels; sigma = 1 px everywhere.
+
+1. **Calibration Monte Carlo.** One fixed noise-free sequence, ``simulate_sequence(4, 2,
+   points_per_plane=30, off_plane_points=30, step_degrees=15, sigma=0, rng=seed)``, gets ``--draws``
+   fresh N(0, 1 px^2) noise draws (``SequenceScene.with_noise``). Each draw is put into the all-pairs
+   :class:`fhgraph.ViewGraph` (6 pairs, every point a track seen in all 4 views) and optimized three
+   ways: ``link=False`` ("unlinked", the per-pair estimates), ``links=("homography",)`` with
+   ``weighting="none"`` and with ``weighting="split"``. For the probe pairs (i, j) and both planes k,
+   a few noise-free points x of plane k in view i are transferred, y = pi(H_k x), and compared with
+   the true points of view j (x_true[j] = H_k,true x exactly), e = y - x_true[j]; the prediction
+   C = ``result.pairs[(i, j)].covariance_transfer(k, x)`` (first order, px^2) is taken per draw.
+   Per probe point, over the draws:
+
+   * trace ratio = trace E[e e^T] / trace mean(C) (mean squared error around the truth, so bias
+     counts; "sample" uses the covariance of y around its mean instead);
+   * NEES = mean of e^T C^-1 e (the draw's own C): 2 for an honest 2-dof prediction, with a 95 %
+     band of 2 +- 1.96 * 2 / sqrt(draws) for one point (the points of one draw are correlated).
+
+   A ratio above 1 / NEES above 2 means the predicted covariance is too small (overconfident). Also
+   per variant the transfer error of eq. (17) (RMS of d(x_true[j], H_k x_true[i]) over all plane
+   points) and the epipolar error of eq. (18), averaged over the 6 pairs (and planes) and the draws.
+
+2. **Time and memory vs the number of pairs.** Modes: "linked" = ``ViewGraph.optimize(link=True,
+   links=("homography",))``, "unlinked" = ``ViewGraph.optimize(link=False)``, "per_pair" = a loop of
+   ``fhgraph.estimate`` over the same pairs (results kept). Sequences: (a) all pairs of
+   ``simulate_sequence(V, 2, step_degrees=5, sigma=1)`` for V = 3 ... 11 (V (V - 1) / 2 pairs, about
+   V^3 / 3 composition links); (b) "chain3": the first V views of one ``simulate_sequence(50, 2,
+   step_degrees=1.5, sigma=1)``, each view paired with its next 3 neighbours ((v, v+1), (v, v+2),
+   (v, v+3); 3 V - 6 pairs, about 6 links per view, so the graph is banded), V = 10 ... 50. Each
+   (sequence, V, mode) runs in a fresh subprocess (warmed up on a 3-view graph): the first call gives
+   the peak RSS increase (VmHWM, reset through /proc/self/clear_refs just before, minus VmRSS before),
+   further calls the time (median), and a separate call under ``tracemalloc`` the peak of the
+   Python/numpy allocations (GTSAM's C++ allocations are not traced). Fitted: slope of log(time) vs
+   log(pairs) and a straight line time = a + b * pairs (b: ms per extra pair). For "linked" also the
+   LM iterations, the iterations after which the cost is within 1e-8 (relative) of its final value,
+   and the time of one ``covariance_transfer`` query on the linked result (it builds
+   ``gtsam.Marginals`` of the whole graph).
+
+3. **estimate_many.** ``--many`` independent pairs (``simulate(1 + t % 3, sigma=1, rng=(seed, t))``,
+   20 points per plane and 20 off-plane) with executor None, ``ProcessPoolExecutor(1)`` and
+   ``ProcessPoolExecutor(2)`` (pool start-up and shut-down inside the timed region): wall time, and
+   the largest difference of F, H_k, e2 (entries, unit-norm matrices) and final cost from the serial
+   results, which must be below 1e-12.
+
+Results: ``benchmarks/results/viewgraph.md``, ``viewgraph.json`` and ``viewgraph_scaling.png``. Run
+from the repository root::
+
+    PYTHONPATH=. python3 benchmarks/bench_viewgraph.py           # full run (about 15 minutes)
+    PYTHONPATH=. python3 benchmarks/bench_viewgraph.py --quick   # < 1 minute, results to a temp dir
+    PYTHONPATH=. python3 benchmarks/bench_viewgraph.py --smoke   # a few seconds (the smoke test)
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+# One BLAS thread: GTSAM runs single-threaded and the 2-CPU machine is shared; OpenBLAS threads make
+# numpy timings erratic. Set OPENBLAS_NUM_THREADS in the environment to override.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+import fhgraph  # noqa: E402
+from fhgraph.metrics import epipolar_error, transfer_error  # noqa: E402
+from fhgraph.simulate import simulate, simulate_sequence  # noqa: E402
+
+SIGMA = 1.0
+VARIANTS = {  # name -> ViewGraph.optimize keyword arguments (the three compared in the verdict)
+    "unlinked": {"link": False},
+    "linked_none": {"link": True, "links": ("homography",), "weighting": "none"},
+    "linked_split": {"link": True, "links": ("homography",), "weighting": "split"},
+}
+MODES = ("per_pair", "unlinked", "linked")
+
+
+def calibration_variants(link_sigma_sweep) -> dict:
+    """VARIANTS plus, per swept link_sigma, linked "none" and "split" with that link_sigma."""
+    out = dict(VARIANTS)
+    for ls in link_sigma_sweep:
+        for w in ("none", "split"):
+            out[f"linked_{w}_ls{ls:g}"] = {"link": True, "links": ("homography",), "weighting": w, "link_sigma": ls}
+    return out
+CONVERGED_REL = 1e-8  # "useful" LM iterations: until the cost is within this fraction of its final value
+
+
+@dataclass(frozen=True)
+class Config:
+    """Sizes of one run (full, quick or smoke)."""
+
+    draws: int = 200  # noise draws of the calibration Monte Carlo
+    probe_pairs: tuple = ((0, 1), (1, 2), (0, 3))
+    probe_points: int = 5  # noise-free plane points per (pair, plane) probe
+    all_pairs_views: tuple = (3, 4, 5, 6, 7, 8, 9, 10, 11)
+    chain_views: tuple = (10, 20, 30, 40, 50)
+    chain_total: int = 50  # views of the simulated chain sequence (prefixes are used)
+    reps: int = 3  # timed calls per (sequence, V, mode), at most
+    budget_s: float = 20.0  # time budget of the timed calls of one (sequence, V, mode)
+    subprocess: bool = True  # each (sequence, V, mode) in a fresh process (else in this one)
+    tracemalloc: bool = True
+    many: int = 1000  # pairs for estimate_many
+    pool_sizes: tuple = (1, 2)
+    link_sigma_sweep: tuple = (0.1, 0.01)  # extra calibration variants with tighter composition links, px
+    profile: bool = True  # cProfile of the linked 50-view chain
+
+
+FULL = Config()
+QUICK = Config(draws=30, all_pairs_views=(3, 5, 7), chain_views=(10, 20), chain_total=20, reps=1,
+               budget_s=2.0, tracemalloc=False, many=150, link_sigma_sweep=(), profile=False)
+SMOKE = Config(draws=2, probe_pairs=((0, 1),), probe_points=3, all_pairs_views=(3,), chain_views=(5,), chain_total=5,
+               reps=1, budget_s=0.5, subprocess=False, tracemalloc=False, many=8, link_sigma_sweep=(0.1,),
+               profile=False)
+
+
+def _stats(values) -> dict:
+    a = np.asarray(values, float)
+    return {"median": float(np.median(a)), "mean": float(a.mean()), "min": float(a.min()),
+            "max": float(a.max()), "n": int(a.size)}
+
+
+def _tracks(n: int) -> np.ndarray:
+    return np.arange(n)
+
+
+def build_graph(sq, pairs) -> fhgraph.ViewGraph:
+    """A ViewGraph of the given (i, j) pairs of a sequence; every point is its own track."""
+    g = fhgraph.ViewGraph(sigma=SIGMA)
+    for i, j in pairs:
+        g.add_pair(i, j, sq.x[i], sq.x[j], sq.labels, tracks=_tracks(len(sq.labels)))
+    return g
+
+
+def all_pairs(V: int) -> list:
+    return [(i, j) for i in range(V) for j in range(i + 1, V)]
+
+
+def chain_pairs(V: int, neighbours: int = 3) -> list:
+    return [(v, v + d) for v in range(V) for d in range(1, neighbours + 1) if v + d < V]
+
+
+def _transfer(H: np.ndarray, x: np.ndarray) -> np.ndarray:
+    y = np.column_stack([x, np.ones(len(x))]) @ H.T
+    return y[:, :2] / y[:, 2:3]
+
+
+# -- 1. calibration Monte Carlo -----------------------------------------------------------------
+def calibration_scene(seed: int):
+    return simulate_sequence(4, 2, points_per_plane=30, off_plane_points=30, step_degrees=15, sigma=0.0, rng=seed)
+
+
+def bench_calibration(cfg: Config, seed: int) -> dict:
+    """Empirical vs predicted transfer covariance of the three variants over ``cfg.draws`` draws."""
+    sq0 = calibration_scene(seed)
+    V = len(sq0.P)
+    pairs = all_pairs(V)
+    planes = sorted(int(k) for k in np.unique(sq0.labels[sq0.labels >= 0]))
+    probes = [(p, k) for p in cfg.probe_pairs for k in planes]
+    xs = {(p, k): sq0.x_true[p[0]][sq0.labels == k][:cfg.probe_points] for p, k in probes}
+    ys = {(p, k): sq0.x_true[p[1]][sq0.labels == k][:cfg.probe_points] for p, k in probes}
+    variants = calibration_variants(cfg.link_sigma_sweep)
+    rec = {v: {"e": {pk: [] for pk in probes}, "C": {pk: [] for pk in probes}, "H_err": [], "F_err": [],
+               "iterations": [], "status": [], "time_s": [], "links": None} for v in variants}
+    failures = {v: [] for v in variants}
+    for d in range(cfg.draws):
+        sq = sq0.with_noise(SIGMA, np.random.default_rng([seed, 1, d]))
+        for name, kw in variants.items():
+            r = rec[name]
+            try:
+                t0 = time.perf_counter()
+                res = build_graph(sq, pairs).optimize(**kw)
+                r["time_s"].append(time.perf_counter() - t0)
+            except (ValueError, RuntimeError) as exc:  # a draw the estimator cannot handle: counted
+                failures[name].append(f"draw {d}: {exc}")
+                continue
+            r["links"] = res.links
+            r["iterations"].append(res.iterations)
+            r["status"].append(str(res.status))
+            for (i, j), pr in res.pairs.items():
+                r["F_err"].append(epipolar_error(pr.F, sq0.x_true[i], sq0.x_true[j]))
+                for k in pr.H:
+                    m = sq0.labels == k
+                    r["H_err"].append(transfer_error(pr.H[k], sq0.x_true[i][m], sq0.x_true[j][m]))
+            for pk in probes:
+                (p, k) = pk
+                pr = res.pairs[p]
+                r["e"][pk].append(_transfer(pr.H[k], xs[pk]) - ys[pk])
+                r["C"][pk].append(pr.covariance_transfer(k, xs[pk]))
+    out = {"scene": {"views": V, "pairs": len(pairs), "planes": planes, "points": int(len(sq0.labels)),
+                     "points_per_plane": 30, "off_plane_points": 30, "step_degrees": 15, "seed": seed},
+           "draws": cfg.draws, "probe_pairs": [list(p) for p in cfg.probe_pairs], "probe_points": cfg.probe_points,
+           "nees_band_95": [2 - 1.96 * 2 / np.sqrt(cfg.draws), 2 + 1.96 * 2 / np.sqrt(cfg.draws)], "variants": {}}
+    for name, r in rec.items():
+        per_probe, ratios, ratios_s, nees_all = [], [], [], []
+        for pk in probes:
+            e = np.array(r["e"][pk])  # (D, M, 2)
+            C = np.array(r["C"][pk])  # (D, M, 2, 2)
+            if len(e) < 2:
+                continue
+            mse = np.einsum("dma,dmb->mab", e, e) / len(e)
+            dev = e - e.mean(axis=0)
+            samp = np.einsum("dma,dmb->mab", dev, dev) / (len(e) - 1)
+            Cbar = C.mean(axis=0)
+            tr_pred = np.trace(Cbar, axis1=1, axis2=2)
+            ratio = np.trace(mse, axis1=1, axis2=2) / tr_pred
+            ratio_s = np.trace(samp, axis1=1, axis2=2) / tr_pred
+            nees = np.einsum("dma,dmab,dmb->dm", e, np.linalg.inv(C), e)  # (D, M)
+            ratios += ratio.tolist()
+            ratios_s += ratio_s.tolist()
+            nees_all.append(nees.mean(axis=0))
+            (p, k) = pk
+            per_probe.append({"pair": list(p), "plane": k, "trace_ratio": float(ratio.mean()),
+                              "trace_ratio_sample": float(ratio_s.mean()), "nees": float(nees.mean()),
+                              "pred_trace_px2": float(tr_pred.mean()),
+                              "emp_trace_px2": float(np.trace(mse, axis1=1, axis2=2).mean()),
+                              "bias_px": float(np.linalg.norm(e.mean(axis=0), axis=1).mean())})
+        nees_all = np.concatenate(nees_all) if nees_all else np.array([np.nan])
+        its = np.array(r["iterations"], float)
+        out["variants"][name] = {
+            "options": {k: list(v) if isinstance(v, tuple) else v for k, v in variants[name].items()},
+            "links": r["links"], "draws_ok": len(r["iterations"]), "failures": failures[name][:5],
+            "n_failures": len(failures[name]),
+            "not_converged": int(sum(s != "converged" for s in r["status"])),
+            "iterations_mean": float(its.mean()) if its.size else None,
+            "time_s": _stats(r["time_s"]) if r["time_s"] else None,
+            "H_err_px_mean": float(np.mean(r["H_err"])) if r["H_err"] else None,
+            "F_err_px_mean": float(np.mean(r["F_err"])) if r["F_err"] else None,
+            "trace_ratio_mean": float(np.mean(ratios)) if ratios else None,
+            "trace_ratio_median": float(np.median(ratios)) if ratios else None,
+            "trace_ratio_sample_mean": float(np.mean(ratios_s)) if ratios_s else None,
+            "nees_mean": float(np.mean(nees_all)),
+            "nees_min_point": float(np.min(nees_all)), "nees_max_point": float(np.max(nees_all)),
+            "per_probe": per_probe,
+        }
+    out["verdict"] = calibration_verdict(out)
+    return out
+
+
+HONEST = (0.8, 1.25)  # trace ratio (and NEES / 2) counted as honest
+
+
+def calibration_verdict(cal: dict) -> dict:
+    """Which linked weighting is closer to honest, how overconfident "none" is, and the accuracy gain
+    of linking (empirical MSE, linked / unlinked) against the gain the predicted covariances claim."""
+    v = cal["variants"]
+    closer = min(("linked_none", "linked_split"), key=lambda n: abs(np.log(v[n]["trace_ratio_mean"])))
+
+    def honest(n):
+        return bool(HONEST[0] <= v[n]["trace_ratio_mean"] <= HONEST[1]
+                    and HONEST[0] <= v[n]["nees_mean"] / 2 <= HONEST[1])
+
+    def gains(n):  # mean over probes of linked / unlinked, empirical and predicted
+        a, b = v[n]["per_probe"], v["unlinked"]["per_probe"]
+        return (float(np.mean([x["emp_trace_px2"] / y["emp_trace_px2"] for x, y in zip(a, b)])),
+                float(np.mean([x["pred_trace_px2"] / y["pred_trace_px2"] for x, y in zip(a, b)])))
+
+    return {"closer_linked_weighting": closer.split("_")[1],
+            "honest": {n: honest(n) for n in v},
+            "none_overconfidence_trace": v["linked_none"]["trace_ratio_mean"],
+            "none_overconfidence_nees": v["linked_none"]["nees_mean"] / 2.0,
+            "split_trace_ratio": v["linked_split"]["trace_ratio_mean"],
+            "split_nees": v["linked_split"]["nees_mean"],
+            "mse_linked_over_unlinked": {n: gains(n)[0] for n in v if n != "unlinked"},
+            "pred_linked_over_unlinked": {n: gains(n)[1] for n in v if n != "unlinked"}}
+
+
+# -- 2. time and memory (worker runs in a subprocess) --------------------------------------------
+def _status_kib(key: str) -> int:
+    with open("/proc/self/status") as f:
+        return int(re.search(rf"^{key}:\s+(\d+)", f.read(), re.M).group(1))
+
+
+def _reset_hwm() -> bool:
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def sequence(kind: str, V: int, cfg_chain_total: int, seed: int):
+    """(scene, pairs) of one scaling configuration; see the module docstring."""
+    if kind == "all_pairs":
+        return simulate_sequence(V, 2, step_degrees=5.0, sigma=SIGMA, rng=np.random.default_rng([seed, 2, V])), \
+            all_pairs(V)
+    if kind == "chain3":
+        sq = simulate_sequence(cfg_chain_total, 2, step_degrees=1.5, sigma=SIGMA, rng=np.random.default_rng([seed, 3]))
+        return sq, chain_pairs(V)
+    raise ValueError(f"kind: expected 'all_pairs' or 'chain3', got {kind!r}")
+
+
+def _run_mode(mode: str, sq, pairs):
+    if mode == "per_pair":
+        return [fhgraph.estimate(sq.x[i], sq.x[j], sq.labels, sigma=SIGMA) for i, j in pairs]
+    g = build_graph(sq, pairs)
+    if mode == "unlinked":
+        return g.optimize(link=False)
+    return g.optimize(link=True, links=("homography",))
+
+
+def _useful_iterations(history: list) -> int:
+    h = np.asarray(history, float)
+    ok = np.nonzero(h - h[-1] <= CONVERGED_REL * abs(h[-1]))[0]
+    return int(ok[0])
+
+
+def scaling_worker(kind: str, V: int, mode: str, chain_total: int, reps: int, budget_s: float, traced: bool,
+                   seed: int) -> dict:
+    """One (sequence, V, mode): peak memory of the first call, median time of up to ``reps`` calls."""
+    sq, pairs = sequence(kind, V, chain_total, seed)
+    warm = simulate_sequence(3, 2, step_degrees=5.0, sigma=SIGMA, rng=seed)
+    _run_mode(mode, warm, all_pairs(3))  # first-call costs (imports, GTSAM set-up)
+    rss0 = _status_kib("VmRSS")
+    hwm_ok = _reset_hwm()
+    t0 = time.perf_counter()
+    out = _run_mode(mode, sq, pairs)
+    times = [time.perf_counter() - t0]
+    hwm = _status_kib("VmHWM")
+    while len(times) < reps and sum(times) < budget_s:
+        t0 = time.perf_counter()
+        _run_mode(mode, sq, pairs)
+        times.append(time.perf_counter() - t0)
+    traced_peak = None
+    if traced:
+        tracemalloc.start()
+        _run_mode(mode, sq, pairs)
+        traced_peak = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
+    row = {"kind": kind, "views": V, "pairs": len(pairs), "mode": mode, "time_s": _stats(times),
+           "peak_rss_delta_mib": (hwm - rss0) / 1024 if hwm_ok else None, "rss_before_mib": rss0 / 1024,
+           "tracemalloc_peak_mib": traced_peak}
+    if mode == "per_pair":
+        results = dict(zip(pairs, out))
+        row["iterations"] = int(sum(r.iterations for r in out))
+        row["status"] = "converged" if all(str(r.status) == "converged" for r in out) else "not all converged"
+    else:
+        results = out.pairs
+        row["iterations"] = out.iterations
+        row["useful_iterations"] = _useful_iterations(out.cost_history)
+        row["status"] = str(out.status)
+        row["links"] = out.links
+        row["final_cost_px2"] = out.final_cost
+        row["link_cost_px2"] = out.link_cost
+        if mode == "linked":
+            t0 = time.perf_counter()
+            pr = out.pairs[pairs[0]]
+            k = sorted(pr.H)[0]
+            pr.covariance_transfer(k, sq.x_true[pairs[0][0]][sq.labels == k][:5])
+            row["covariance_query_s"] = time.perf_counter() - t0
+    row["H_err_px_mean"] = float(np.mean([transfer_error(r.H[k], sq.x_true[i][sq.labels == k],
+                                                         sq.x_true[j][sq.labels == k])
+                                          for (i, j), r in results.items() for k in r.H]))
+    row["F_err_px_mean"] = float(np.mean([epipolar_error(r.F, sq.x_true[i], sq.x_true[j])
+                                          for (i, j), r in results.items()]))
+    return row
+
+
+def _fit(rows: list) -> dict:
+    n = np.array([r["pairs"] for r in rows], float)
+    t = np.array([r["time_s"]["median"] for r in rows])
+    if len(n) < 2:
+        return {}
+    b, a = np.polyfit(n, t, 1)
+    return {"slope_log_time_vs_log_pairs": float(np.polyfit(np.log(n), np.log(t), 1)[0]),
+            "ms_per_pair_linear_fit": float(1e3 * b), "intercept_s": float(a)}
+
+
+def bench_scaling(cfg: Config, seed: int) -> dict:
+    """Every (sequence, V, mode), each in a subprocess unless ``cfg.subprocess`` is False."""
+    rows = []
+    jobs = [("all_pairs", V) for V in cfg.all_pairs_views] + [("chain3", V) for V in cfg.chain_views]
+    for kind, V in jobs:
+        for mode in MODES:
+            if cfg.subprocess:
+                cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, str(V), mode,
+                       "--chain-total", str(cfg.chain_total), "--reps", str(cfg.reps), "--budget", str(cfg.budget_s),
+                       "--seed", str(seed)] + ([] if cfg.tracemalloc else ["--no-tracemalloc"])
+                env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+                proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+                if proc.returncode != 0:
+                    raise RuntimeError(f"worker {kind} V={V} {mode} failed:\n{proc.stderr[-3000:]}")
+                row = json.loads(proc.stdout.strip().splitlines()[-1])
+            else:
+                row = scaling_worker(kind, V, mode, cfg.chain_total, cfg.reps, cfg.budget_s, cfg.tracemalloc, seed)
+            rows.append(row)
+            pr = row["peak_rss_delta_mib"]
+            print(f"  {kind} V={V} ({row['pairs']} pairs) {mode}: {row['time_s']['median']:.3f} s, "
+                  f"peak RSS +{'n/a' if pr is None else f'{pr:.1f}'} MiB, iterations {row['iterations']}", flush=True)
+    fits = {kind: {mode: _fit([r for r in rows if r["kind"] == kind and r["mode"] == mode]) for mode in MODES}
+            for kind in ("all_pairs", "chain3")}
+    return {"rows": rows, "fits": fits}
+
+
+def plot_scaling(scaling: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    styles = {"linked": "o-", "unlinked": "s--", "per_pair": "^:"}
+    colors = {"all_pairs": "tab:blue", "chain3": "tab:red"}
+    names = {"all_pairs": "all pairs of V = 3..11 views", "chain3": "chain, 3 neighbours"}
+    for kind in ("all_pairs", "chain3"):
+        for mode in MODES:
+            rows = [r for r in scaling["rows"] if r["kind"] == kind and r["mode"] == mode]
+            if not rows:
+                continue
+            n = np.array([r["pairs"] for r in rows], float)
+            t = np.array([r["time_s"]["median"] for r in rows])
+            fit = scaling["fits"][kind][mode]
+            lab = f"{names[kind]}, {mode}" + (f" (slope {fit['slope_log_time_vs_log_pairs']:.2f})" if fit else "")
+            axes[0].loglog(n, t, styles[mode], color=colors[kind], label=lab)
+            axes[1].plot(n, 1e3 * t / n, styles[mode], color=colors[kind], label=f"{names[kind]}, {mode}")
+            mem = [r["peak_rss_delta_mib"] for r in rows]
+            if all(m is not None for m in mem):
+                axes[2].plot(n, mem, styles[mode], color=colors[kind], label=f"{names[kind]}, {mode}: peak RSS")
+            tm = [(r["pairs"], r["tracemalloc_peak_mib"]) for r in rows if r["tracemalloc_peak_mib"] is not None]
+            if tm and mode == "linked":
+                axes[2].plot(*zip(*tm), "x-.", color=colors[kind], alpha=0.6, label=f"{names[kind]}, linked: tracemalloc")
+    rows = [r for r in scaling["rows"] if r["mode"] == "per_pair"]
+    if rows:
+        n = np.array(sorted({r["pairs"] for r in rows}), float)
+        ref = np.median([r["time_s"]["median"] / r["pairs"] for r in rows])
+        axes[0].loglog(n, ref * n, color="gray", lw=0.8, label="slope 1 (linear)")
+    axes[0].set_ylabel("time [s]")
+    axes[1].set_ylabel("time per pair [ms]")
+    axes[2].set_ylabel("peak memory increase [MiB]")
+    for a in axes:
+        a.set_xlabel("number of pairs")
+        a.grid(alpha=0.3, which="both")
+        a.legend(fontsize=6.5)
+    fig.suptitle("fhgraph.ViewGraph: linked (homography composition) vs unlinked graph vs per-pair estimate")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# -- 3. estimate_many ---------------------------------------------------------------------------
+def many_jobs(n: int, seed: int) -> list:
+    """n (x1, x2, labels) jobs; a scene the joint estimate rejects as degenerate is redrawn."""
+    jobs = []
+    for t in range(n):
+        for attempt in range(100):
+            sc = simulate(1 + t % 3, sigma=SIGMA, rng=np.random.default_rng([seed, 4, t, attempt]))
+            try:
+                fhgraph.estimate(sc.x1, sc.x2, sc.labels, options={"max_iterations": 1})
+            except ValueError:
+                continue
+            break
+        jobs.append((sc.x1, sc.x2, sc.labels))
+    return jobs
+
+
+def _max_diff(a: list, b: list) -> dict:
+    dF = max(float(np.abs(x.F - y.F).max()) for x, y in zip(a, b))
+    dH = max(max(float(np.abs(x.H[k] - y.H[k]).max()) for k in x.H) if x.H else 0.0 for x, y in zip(a, b))
+    de = max(float(np.abs(x.e2 - y.e2).max()) for x, y in zip(a, b))
+    dc = max(abs(x.final_cost - y.final_cost) / max(abs(x.final_cost), 1e-300) for x, y in zip(a, b))
+    di = sum(x.iterations != y.iterations for x, y in zip(a, b))
+    return {"F": dF, "H": dH, "e2": de, "final_cost_rel": dc, "iterations_differ": int(di)}
+
+
+def bench_many(cfg: Config, seed: int) -> dict:
+    jobs = many_jobs(cfg.many, seed)
+    rows = []
+    t0 = time.perf_counter()
+    serial = fhgraph.estimate_many(jobs, progress=False)
+    rows.append({"executor": "None (serial)", "wall_s": time.perf_counter() - t0})
+    for w in cfg.pool_sizes:
+        t0 = time.perf_counter()
+        with cf.ProcessPoolExecutor(max_workers=w) as ex:
+            pooled = fhgraph.estimate_many(jobs, executor=ex, progress=False)
+        wall = time.perf_counter() - t0
+        diff = _max_diff(serial, pooled)
+        agree = max(diff["F"], diff["H"], diff["e2"], diff["final_cost_rel"]) <= 1e-12 and diff["iterations_differ"] == 0
+        rows.append({"executor": f"ProcessPoolExecutor({w})", "wall_s": wall, "max_diff": diff, "agree_1e-12": agree})
+    for r in rows:
+        r["ms_per_pair"] = 1e3 * r["wall_s"] / len(jobs)
+        r["speedup_vs_serial"] = rows[0]["wall_s"] / r["wall_s"]
+    return {"pairs": len(jobs), "planes": "1 + t % 3", "rows": rows,
+            "all_agree": all(r.get("agree_1e-12", True) for r in rows),
+            "start_method": __import__("multiprocessing").get_start_method()}
+
+
+# -- profile ------------------------------------------------------------------------------------
+PHASES = [  # (label, function name, file fragment); "~" = a C++ builtin
+    ("ViewGraph.optimize (total)", "optimize", "viewgraph.py"),
+    ("  fhgraph.estimate per pair (initial values)", "estimate", "_estimate.py"),
+    ("  ViewGraph._add_links (triplet enumeration, over all view triples)", "_add_links", "viewgraph.py"),
+    ("  LinkedGraph.graph (factor building)", "graph", "viewgraph.py"),
+    ("  solve (all LM runs: per-pair ones and the linked one)", "solve", "_solve.py"),
+    ("    of which the linked LM (solve called by ViewGraph.optimize)", "solve", "_solve.py<viewgraph.py"),
+    ("    gtsam LevenbergMarquardtOptimizer.optimize (incl. callbacks)", "optimize", "~"),
+    ("    _composition_error callbacks (links)", "_composition_error", "factors.py"),
+    ("    _homography_error callbacks (plane data)", "_homography_error", "factors.py"),
+    ("    _epipolar_error callbacks (off-plane data)", "_epipolar_error", "factors.py"),
+    ("    _linear_error callbacks (gauge)", "_linear_error", "factors.py"),
+    ("  graph.error evaluations (cost history, link cost)", "error", "~"),
+    ("  ViewGraph._pair_result (per-pair results)", "_pair_result", "viewgraph.py"),
+]
+
+
+def profile_linked(cfg: Config, seed: int) -> dict:
+    """cProfile of one linked optimize of the longest chain3 sequence."""
+    import cProfile
+    import pstats
+
+    V = max(cfg.chain_views)
+    sq, pairs = sequence("chain3", V, cfg.chain_total, seed)
+    warm = simulate_sequence(3, 2, step_degrees=5.0, sigma=SIGMA, rng=seed)
+    build_graph(warm, all_pairs(3)).optimize(links=("homography",))
+    g = build_graph(sq, pairs)
+    prof = cProfile.Profile()
+    prof.enable()
+    res = g.optimize(links=("homography",))
+    prof.disable()
+    st = pstats.Stats(prof)
+    phases, total = [], None
+    for label, name, frag in PHASES:
+        if frag == "~":
+            hits = [v for (fn, _, fname), v in st.stats.items() if fn == "~" and fname.endswith(f".{name}>")]
+        elif "<" in frag:  # only the calls from one caller file: (cc, nc, tt, ct) of that caller
+            frag, caller = frag.split("<")
+            hits = [(c[0], c[1], c[2], c[3]) for (fn, _, fname), v in st.stats.items()
+                    if fname == name and fn.endswith(frag) for (cfn, _, _), c in v[4].items() if cfn.endswith(caller)]
+        else:
+            hits = [v for (fn, _, fname), v in st.stats.items() if fname == name and fn.endswith(frag)]
+        if not hits:
+            continue
+        calls, own, cum = sum(h[1] for h in hits), sum(h[2] for h in hits), sum(h[3] for h in hits)
+        total = total or cum
+        phases.append({"phase": label, "calls": int(calls), "cum_s": cum, "own_s": own, "percent": 100 * cum / total})
+    return {"what": f"chain3, {V} views, {len(pairs)} pairs, {res.links['homography']} links, "
+                    f"{res.iterations} LM iterations", "total_s": total, "phases": phases}
+
+
+# -- output -------------------------------------------------------------------------------------
+def _version(dist: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return "?"
+
+
+def meta(mode: str) -> dict:
+    cpu = "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = re.search(r"model name\s*:\s*(.*)", f.read()).group(1)
+    except (OSError, AttributeError):
+        pass
+    return {"date": time.strftime("%Y-%m-%d %H:%M:%S"), "run": mode, "python": platform.python_version(),
+            "platform": platform.platform(), "cpu": cpu, "cpus": os.cpu_count(), "loadavg_at_start": os.getloadavg(),
+            "numpy": np.__version__, "gtsam": _version("gtsam"), "fhgraph": fhgraph.__version__,
+            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS")}
+
+
+def _f(x, fmt=".3f") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def markdown(res: dict) -> str:
+    m = res["meta"]
+    L = ["# fhgraph.ViewGraph benchmark", "",
+         f"{m['date']} ({m['run']} run), {m['cpu']} ({m['cpus']} CPUs, load average at start "
+         f"{', '.join(f'{x:.2f}' for x in m['loadavg_at_start'])}), Python {m['python']}, numpy {m['numpy']}, "
+         f"gtsam {m['gtsam']}, fhgraph {m['fhgraph']}, OPENBLAS_NUM_THREADS={m['OPENBLAS_NUM_THREADS']}. "
+         "The machine is shared with other work: single timings are noisy. Produced by "
+         "`benchmarks/bench_viewgraph.py` (its docstring describes every measurement).", ""]
+    c = res.get("calibration")
+    if c:
+        s = c["scene"]
+        lo, hi = c["nees_band_95"]
+        L += [f"## 1. Covariance calibration ({c['draws']} noise draws, sigma 1 px)", "",
+              f"Scene: `simulate_sequence(4, 2, points_per_plane=30, off_plane_points=30, step_degrees=15, sigma=0, "
+              f"rng={s['seed']})`, {s['points']} points seen in all {s['views']} views, all {s['pairs']} pairs in one "
+              f"graph. Probes: pairs {', '.join(str(tuple(p)) for p in c['probe_pairs'])} x planes {s['planes']}, "
+              f"{c['probe_points']} noise-free points each. trace ratio = trace E[e e^T] / trace mean(predicted "
+              "covariance_transfer), e = H_k x - x_true (1 = honest, > 1 = overconfident); NEES = mean e^T C^-1 e "
+              f"(2 = honest; 95 % band of one point {lo:.2f}-{hi:.2f}).", "",
+              "| variant | link_sigma px | links | trace ratio (mean) | trace ratio (median) | trace ratio, sample cov | NEES (mean) | "
+              "NEES range over points | eq. 17 H err px | eq. 18 F err px | LM iterations | time per draw s | "
+              "failed / not converged |",
+              "|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for name, v in c["variants"].items():
+            links = v["links"]["homography"] if v["links"] else 0
+            ls = v["options"].get("link_sigma", 1.0) if v["options"].get("link") else None
+            L.append(f"| {name} | {_f(ls, 'g')} | {links} | {_f(v['trace_ratio_mean'])} | {_f(v['trace_ratio_median'])} | "
+                     f"{_f(v['trace_ratio_sample_mean'])} | {_f(v['nees_mean'])} | {_f(v['nees_min_point'], '.2f')}-"
+                     f"{_f(v['nees_max_point'], '.2f')} | {_f(v['H_err_px_mean'], '.4f')} | "
+                     f"{_f(v['F_err_px_mean'], '.4f')} | {_f(v['iterations_mean'], '.2f')} | "
+                     f"{_f(v['time_s']['median'] if v['time_s'] else None)} | {v['n_failures']} / {v['not_converged']} |")
+        L += ["", "Per probe (trace ratio / NEES / predicted trace px^2 / empirical MSE trace px^2):", "",
+              "| pair | plane | " + " | ".join(VARIANTS) + " |", "|:---|---:|" + "---:|" * len(VARIANTS)]
+        first = next(iter(c["variants"].values()))["per_probe"]
+        for n, pp in enumerate(first):
+            cells = []
+            for name in VARIANTS:
+                q = c["variants"][name]["per_probe"][n]
+                cells.append(f"{q['trace_ratio']:.2f} / {q['nees']:.2f} / {q['pred_trace_px2']:.3f} / "
+                             f"{q['emp_trace_px2']:.3f}")
+            L.append(f"| {tuple(pp['pair'])} | {pp['plane']} | " + " | ".join(cells) + " |")
+        vd = calibration_verdict(c)
+        hon = [n for n, h in vd["honest"].items() if h]
+        L += ["", "Linked / unlinked, mean over the probes: empirical MSE (the real accuracy gain) and predicted "
+                  "variance (the gain the covariances claim):", "", "| variant | empirical MSE ratio | predicted "
+                  "variance ratio |", "|:---|---:|---:|"]
+        for n in vd["mse_linked_over_unlinked"]:
+            L.append(f"| {n} | {vd['mse_linked_over_unlinked'][n]:.3f} | {vd['pred_linked_over_unlinked'][n]:.3f} |")
+        L += ["", f"**Verdict:** honest (trace ratio and NEES / 2 within {HONEST[0]}-{HONEST[1]}): "
+                  f"{', '.join(hon) if hon else 'none of the variants'}. Of the two linked weightings, "
+                  f"\"{vd['closer_linked_weighting']}\" is closer to honest: split has trace ratio "
+                  f"{vd['split_trace_ratio']:.2f} and NEES {vd['split_nees']:.2f} (< 1 / < 2: underconfident), "
+                  f"while weighting=\"none\" is overconfident by a factor {vd['none_overconfidence_trace']:.2f} in "
+                  f"the transfer variance (NEES / 2 = {vd['none_overconfidence_nees']:.2f}). The link_sigma rows "
+                  "show how the accuracy (eq. 17) and the calibration change with tighter composition links "
+                  "(default link_sigma = sigma = 1 px).", ""]
+    pf = res.get("profile")
+    if pf:
+        L += [f"## Profile of one linked optimize: {pf['what']} (cProfile, {pf['total_s']:.1f} s under the "
+              "profiler)", "", "cProfile inflates the Python parts relative to the C++ ones.", "",
+              "| function | calls | cumulative s | own s | % of optimize |", "|:---|---:|---:|---:|---:|"]
+        for ph in pf["phases"]:
+            L.append(f"| {ph['phase']} | {ph['calls']} | {ph['cum_s']:.2f} | {ph['own_s']:.2f} | {ph['percent']:.1f} |")
+        L.append("")
+    sc = res.get("scaling")
+    if sc:
+        L += ["## 2. Time and memory vs the number of pairs", "",
+              "all_pairs: every pair of `simulate_sequence(V, 2, step_degrees=5)`; chain3: pairs (v, v+1), (v, v+2), "
+              "(v, v+3) of the first V views of `simulate_sequence(50, 2, step_degrees=1.5)`. linked = "
+              "`optimize(links=('homography',))`, unlinked = `optimize(link=False)`, per_pair = `fhgraph.estimate` "
+              "per pair. Peak RSS = VmHWM - VmRSS before the first call; tracemalloc = Python/numpy allocations "
+              "only ('-' = not measured). useful its = LM iterations until the cost is within 1e-8 (relative) of "
+              "its final value. cov query = one `covariance_transfer` call on the linked result.", "",
+              "| sequence | V | pairs | mode | median s | ms per pair | x per_pair | LM its (useful) | links | "
+              "peak RSS MiB | tracemalloc MiB | cov query s | H err px | F err px |",
+              "|:---|---:|---:|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        base = {(r["kind"], r["views"]): r["time_s"]["median"] for r in sc["rows"] if r["mode"] == "per_pair"}
+        for r in sc["rows"]:
+            t = r["time_s"]["median"]
+            its = str(r["iterations"]) + (f" ({r['useful_iterations']})" if "useful_iterations" in r else "")
+            links = r.get("links", {}).get("homography", "-") if r["mode"] != "per_pair" else "-"
+            b = base.get((r["kind"], r["views"]))
+            L.append(f"| {r['kind']} | {r['views']} | {r['pairs']} | {r['mode']} | {t:.3f} | "
+                     f"{1e3 * t / r['pairs']:.1f} | {_f(t / b if b else None, '.2f')} | {its} | {links} | "
+                     f"{_f(r['peak_rss_delta_mib'], '.1f')} | {_f(r['tracemalloc_peak_mib'], '.1f')} | "
+                     f"{_f(r.get('covariance_query_s'))} | {r['H_err_px_mean']:.3f} | {r['F_err_px_mean']:.3f} |")
+        L += ["", "Fits over V (time = median s): slope of log(time) vs log(pairs), and ms per extra pair of a "
+                  "straight-line fit:", "", "| sequence | mode | log-log slope | ms per pair (linear fit) | intercept s |",
+              "|:---|:---|---:|---:|---:|"]
+        for kind, fits in sc["fits"].items():
+            for mode, f in fits.items():
+                if f:
+                    L.append(f"| {kind} | {mode} | {f['slope_log_time_vs_log_pairs']:.2f} | "
+                             f"{f['ms_per_pair_linear_fit']:.1f} | {f['intercept_s']:.2f} |")
+        L += ["", "![scaling](viewgraph_scaling.png)", ""]
+    mn = res.get("many")
+    if mn:
+        L += [f"## 3. estimate_many over {mn['pairs']} independent pairs (1-3 planes, start method "
+              f"{mn['start_method']})", "",
+              "| executor | wall s | ms per pair | speed-up vs serial | max diff F / H / e2 / rel. cost | "
+              "iterations differ | agree to 1e-12 |", "|:---|---:|---:|---:|:---|---:|:---|"]
+        for r in mn["rows"]:
+            d = r.get("max_diff")
+            dd = "-" if d is None else f"{d['F']:.1e} / {d['H']:.1e} / {d['e2']:.1e} / {d['final_cost_rel']:.1e}"
+            L.append(f"| {r['executor']} | {r['wall_s']:.2f} | {r['ms_per_pair']:.2f} | {r['speedup_vs_serial']:.2f} | "
+                     f"{dd} | {'-' if d is None else d['iterations_differ']} | "
+                     f"{'reference' if d is None else ('yes' if r['agree_1e-12'] else '**NO**')} |")
+        L.append("")
+    return "\n".join(L)
+
+
+def main(argv=None) -> dict:
+    """Run the benchmarks; write viewgraph.md / .json / viewgraph_scaling.png into ``--out``."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="under a minute: fewer draws, sizes and pairs")
+    ap.add_argument("--smoke", action="store_true", help="a few seconds, tiny sizes, no subprocesses (for the test)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--draws", type=int, default=None, help="noise draws of the calibration (default by run)")
+    ap.add_argument("--many", type=int, default=None, help="pairs for estimate_many (default by run)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output directory (default benchmarks/results; a temporary directory for --quick/--smoke)")
+    ap.add_argument("--only", nargs="+", choices=("calibration", "scaling", "many", "profile"),
+                    default=None)
+    ap.add_argument("--render", type=Path, default=None, metavar="JSON",
+                    help="only re-render viewgraph.md and the plot from a saved viewgraph.json (into its directory)")
+    ap.add_argument("--worker", nargs=3, metavar=("KIND", "V", "MODE"), default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--chain-total", type=int, default=FULL.chain_total, help=argparse.SUPPRESS)
+    ap.add_argument("--reps", type=int, default=FULL.reps, help=argparse.SUPPRESS)
+    ap.add_argument("--budget", type=float, default=FULL.budget_s, help=argparse.SUPPRESS)
+    ap.add_argument("--no-tracemalloc", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker is not None:
+        kind, V, mode = args.worker
+        if mode not in MODES:
+            raise ValueError(f"--worker MODE: expected one of {MODES}, got {mode!r}")
+        print(json.dumps(scaling_worker(kind, int(V), mode, args.chain_total, args.reps, args.budget,
+                                        not args.no_tracemalloc, args.seed)))
+        return {}
+    if args.render is not None:
+        res = json.loads(args.render.read_text())
+        if "scaling" in res:
+            plot_scaling(res["scaling"], args.render.parent / "viewgraph_scaling.png")
+        if "calibration" in res:
+            res["calibration"]["verdict"] = calibration_verdict(res["calibration"])
+            args.render.write_text(json.dumps(res, indent=1, default=str))
+        (args.render.parent / "viewgraph.md").write_text(markdown(res))
+        return res
+    if args.quick and args.smoke:
+        raise ValueError("--quick, --smoke: expected at most one of them")
+    run = "smoke" if args.smoke else "quick" if args.quick else "full"
+    cfg = {"full": FULL, "quick": QUICK, "smoke": SMOKE}[run]
+    changes = {k: v for k, v in (("draws", args.draws), ("many", args.many)) if v is not None}
+    if changes:
+        cfg = Config(**{**asdict(cfg), **changes})
+    out_dir = args.out or (REPO / "benchmarks" / "results" if run == "full"
+                           else Path(tempfile.gettempdir()) / f"fhgraph_bench_viewgraph_{run}")
+    parts = set(args.only or ("calibration", "scaling", "many", "profile"))
+    res = {"meta": meta(run), "config": asdict(cfg)}
+    t_all = time.perf_counter()
+    if "calibration" in parts:
+        print(f"calibration Monte Carlo ({cfg.draws} draws) ...", flush=True)
+        t0 = time.perf_counter()
+        res["calibration"] = bench_calibration(cfg, args.seed)
+        res["calibration"]["wall_s"] = time.perf_counter() - t0
+    if "scaling" in parts:
+        print("time and memory ...", flush=True)
+        res["scaling"] = bench_scaling(cfg, args.seed)
+    if "many" in parts:
+        print(f"estimate_many ({cfg.many} pairs) ...", flush=True)
+        res["many"] = bench_many(cfg, args.seed)
+    if "profile" in parts and cfg.profile:
+        print("profile ...", flush=True)
+        res["profile"] = profile_linked(cfg, args.seed)
+    res["meta"]["wall_s"] = time.perf_counter() - t_all
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "viewgraph.json").write_text(json.dumps(res, indent=1, default=str))
+    if "scaling" in res:
+        plot_scaling(res["scaling"], out_dir / "viewgraph_scaling.png")
+    md = markdown(res)
+    (out_dir / "viewgraph.md").write_text(md)
+    print(md)
+    print(f"results in {out_dir} ({res['meta']['wall_s']:.1f} s)")
+    return res
+
+
+if __name__ == "__main__":
+    main()
