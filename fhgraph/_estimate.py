@@ -133,14 +133,17 @@ def _cost_terms(F, Hs, ids, x1, x2, labels):
 
 
 def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced",
-             initial=None, options=None, priors=None, robust=None) -> TwoViewResult:
+             initial=None, options=None, priors=None, robust=None, detection=None) -> TwoViewResult:
     """Estimate F and the homography H_k of every labelled plane from point matches.
 
     Args:
         x1, x2: (N, 2) pixel coordinates in views 1 and 2 (OpenCV's (N, 1, 2) and float32 accepted);
             row i of one matches row i of the other.
         labels: (N,) integers: -1 = the point lies on no known plane, k >= 0 = on plane k (ids need
-            not be contiguous). ``None`` (automatic plane and outlier detection) is not available yet.
+            not be contiguous). ``None``: find outliers and planes from the matches (robust F,
+            :func:`fhgraph.detect_planes`, joint refinement, re-assignment by model selection; see
+            :mod:`fhgraph._auto` for the thresholds); the result's ``labels`` are then -1 for points on
+            no plane and for outliers, and ``inliers`` is False for outliers.
         method: "joint" (the paper's SIMU: cost (16) over e2, R, v_k), "separate" (its LM: F by
             Sampson LM on all points, each H_k by Sampson LM on its own points) or "linear" (its
             NORM: normalized 8-point F with rank 2 enforced, normalized DLT for each H_k).
@@ -156,6 +159,8 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         priors: optional list of priors (see :mod:`fhgraph.priors`), factors in the same graph.
         robust: optional :class:`fhgraph.RobustLoss` applied to each point's Sampson distance (IRLS);
             ``result.robust_cost`` is then sum_i rho(r_i) (pixels squared), reported apart.
+        detection: with labels=None, a :class:`fhgraph.PlaneDetectionOptions` or dict (also
+            ``level`` and ``min_points`` of the detection are taken from it when given there).
 
     Returns:
         :class:`TwoViewResult`.
@@ -174,9 +179,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     sigma = chk.check_sigma(sigma, allow_estimate=True)
     opts: SolverOptions = as_options(options)
     if labels is None:
-        raise NotImplementedError(
-            "labels=None (automatic plane and outlier detection) is not available yet; pass labels "
-            "(-1 for every point to estimate F alone)")
+        return _estimate_auto(x1, x2, method=method, sigma=sigma, parameterization=parameterization,
+                              initial=initial, options=opts, priors=priors, robust=robust, detection=detection)
+    if detection is not None:
+        raise ValueError("detection: only used with labels=None (automatic plane and outlier detection)")
     labels = chk.check_labels(labels, len(x1))
     off, ids = _check_planes(x1, x2, labels, sigma)
     _check_determined(int(off.sum()), ids, len(x1), method)
@@ -285,6 +291,27 @@ def _irls(problem, out, robust, s, opts):
         out = solve(problem.graph(), out.values, opts)
         its += out.iterations
     return out, its
+
+
+def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, detection):
+    """labels=None: detection + joint refinement + re-assignment; full-length labels and inliers."""
+    from dataclasses import replace
+
+    from ._auto import estimate_auto
+
+    if sigma == "estimate":
+        raise ValueError("sigma: 'estimate' cannot be used with labels=None (the detection thresholds need "
+                         "sigma in pixels)")
+    if initial is not None:
+        raise ValueError("initial: not supported with labels=None")
+    if method == "linear" and robust is not None:
+        raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
+    r, labels, inl = estimate_auto(x1, x2, estimate_fn=estimate, sigma=sigma, detection=detection, rng=0,
+                                   method=method, parameterization=parameterization, options=options,
+                                   priors=priors, robust=robust)
+    ids = sorted(r.H)
+    residuals, _ = _cost_terms(r.F, [r.H[k] for k in ids], ids, x1, x2, labels)
+    return replace(r, labels=labels, inliers=inl, residuals=residuals)
 
 
 def _estimate_sigma(problem, values, x1, x2, labels, ids, s):

@@ -130,16 +130,12 @@ def _estimate(args) -> int:
     x1, x2, labels = read_matches(args.matches, args.labels)
     if args.no_planes:
         labels = -np.ones(len(x1), int)
-    elif labels is None:
-        from .planes import detect_planes, verify_labels
-
-        labels = detect_planes(x1, x2, sigma=args.sigma, rng=0)
-        labels, _ = verify_labels(x1, x2, labels, sigma=args.sigma)
     try:
         r = fhgraph.estimate(x1, x2, labels, method=args.method, sigma=args.sigma)
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
     doc = r.to_dict()
+    doc["outliers"] = int((~r.inliers).sum())
     if args.covariance:
         if args.method == "linear":
             raise CLIError("--covariance: the linear method has no covariance; use --method joint or separate")

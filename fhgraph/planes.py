@@ -91,6 +91,14 @@ class PlaneDetectionOptions:
             accepted only when its number of false alarms, the expected number of minimal samples
             that would gather as much support by chance, is below this; None: no test (every plane
             with ``min_points`` inliers is accepted).
+        assignment: only for ``fhgraph.estimate(labels=None)``: how matches are re-assigned after the
+            joint refinement: "chi2" (a match goes to the best plane whose chi-square test
+            S_H <= sigma^2 chi2_2(level) passes, else to no plane if its epipolar test passes, else it
+            is an outlier) or "gric" (Torr's GRIC per match: plane or no plane by the smaller of
+            S_H / sigma^2 + 2 ln 4 and S_F / sigma^2 + 3 ln 4; it leaves more low-parallax points off
+            the planes). Measured on 8 synthetic scenes (3 planes of 60, 60 off, 30% outliers, sigma 1):
+            misclassification 11.9% (chi2) vs 21.6% (gric), F error (18) 0.308 vs 0.294 px.
+        reassignment_rounds: most refine-and-reassign rounds of ``estimate(labels=None)``.
     """
 
     max_iterations: int = 2000
@@ -104,10 +112,12 @@ class PlaneDetectionOptions:
     min_width: float = 3.0
     refit: str = "compatible"
     max_nfa: float | None = 1.0
+    assignment: str = "chi2"
+    reassignment_rounds: int = 5
 
     def __post_init__(self):
         for name, low in (("max_iterations", 1), ("batch_size", 1), ("refinement_rounds", 0),
-                          ("F_max_iterations", 1), ("F_refinement_rounds", 0)):
+                          ("F_max_iterations", 1), ("F_refinement_rounds", 0), ("reassignment_rounds", 1)):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < low:
                 raise ValueError(f"{name}: expected an integer >= {low}, got {val!r}")
@@ -116,6 +126,7 @@ class PlaneDetectionOptions:
                 raise TypeError(f"{name}: expected True or False, got {getattr(self, name)!r}")
         chk.check_choice(self.F_method, "F_method", F_METHODS)
         chk.check_choice(self.refit, "refit", REFITS)
+        chk.check_choice(self.assignment, "assignment", ("chi2", "gric"))
         w = self.min_width
         if isinstance(w, bool) or not isinstance(w, numbers.Real) or not (np.isfinite(w) and w >= 0):
             raise ValueError(f"min_width: expected a finite number >= 0 (units of sigma), got {w!r}")

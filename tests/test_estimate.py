@@ -251,9 +251,9 @@ def test_bad_labels(scene, labels, match):
         fhgraph.estimate(scene.x1, scene.x2, labels)
 
 
-def test_labels_none_is_not_available_yet(scene):
-    with pytest.raises(NotImplementedError, match="labels=None"):
-        fhgraph.estimate(scene.x1, scene.x2, None)
+def test_detection_options_need_labels_none(scene):
+    with pytest.raises(ValueError, match="detection: only used with labels=None"):
+        fhgraph.estimate(scene.x1, scene.x2, scene.labels, detection={"assignment": "gric"})
 
 
 def test_unknown_method_option_and_parameterization(scene):

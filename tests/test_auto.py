@@ -1,0 +1,69 @@
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+import fhgraph
+from fhgraph.metrics import epipolar_error
+from fhgraph.simulate import simulate
+
+
+def misclassification(pred, truth):
+    """The field's score: best one-to-one matching of planes; no plane and outliers are class 0."""
+    t, p = np.where(truth < 0, 0, truth + 1), np.where(pred < 0, 0, pred + 1)
+    tc, pc = np.unique(t), np.unique(p)
+    M = np.array([[np.sum((t == a) & (p == b)) for b in pc] for a in tc])
+    correct = M[0, 0] if tc[0] == 0 and pc[0] == 0 else 0
+    if len(tc) > 1 and len(pc) > 1:
+        r, c = linear_sum_assignment(-M[1:, 1:])
+        correct += M[1 + r, 1 + c].sum()
+    return 1 - correct / len(t)
+
+
+def contaminated(seed, outliers=0.3):
+    sc = simulate(3, sigma=1.0, points_per_plane=60, off_plane_points=60, rng=seed)
+    rng = np.random.default_rng(seed)
+    no = int(outliers * len(sc.x1))
+    x1 = np.vstack([sc.x1, rng.uniform(-256, 256, (no, 2))])
+    x2 = np.vstack([sc.x2, rng.uniform(-256, 256, (no, 2))])
+    return sc, x1, x2, np.r_[sc.labels, np.full(no, -1)], np.r_[np.ones(len(sc.x1), bool), np.zeros(no, bool)]
+
+
+def test_labels_none_finds_planes_and_outliers():
+    errs, ratios = [], []
+    for seed in range(4):
+        sc, x1, x2, truth, good = contaminated(seed)
+        r = fhgraph.estimate(x1, x2, None, sigma=1.0)
+        assert r.labels.shape == (len(x1),) and r.inliers.shape == (len(x1),)
+        assert (~r.inliers[~good]).mean() > 0.9  # outliers found
+        assert (~r.inliers[good]).mean() < 0.05  # few good matches lost
+        assert np.all(r.labels[~r.inliers] == -1)
+        errs.append(misclassification(r.labels, truth))
+        oracle = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+        ratios.append(epipolar_error(r.F, sc.x1_true, sc.x2_true) / epipolar_error(oracle.F, sc.x1_true, sc.x2_true))
+        assert np.isfinite(r.residuals).all()
+    assert np.mean(errs) < 0.15
+    assert np.mean(ratios) < 1.25
+
+
+def test_gric_assignment_option_and_bad_options():
+    _, x1, x2, _, _ = contaminated(1)
+    a = fhgraph.estimate(x1, x2, None, sigma=1.0, detection={"assignment": "gric"})
+    b = fhgraph.estimate(x1, x2, None, sigma=1.0)
+    assert (a.labels >= 0).sum() < (b.labels >= 0).sum()  # GRIC leaves more points off the planes
+    with pytest.raises(ValueError, match="assignment: expected one of 'chi2', 'gric'"):
+        fhgraph.estimate(x1, x2, None, detection={"assignment": "mdl"})
+    with pytest.raises(ValueError, match="sigma: 'estimate' cannot be used with labels=None"):
+        fhgraph.estimate(x1, x2, None, sigma="estimate")
+
+
+def test_labels_none_with_too_few_matches():
+    sc = simulate(0, sigma=1.0, off_plane_points=7, rng=2)
+    with pytest.raises(fhgraph.DegenerateError, match="automatic estimation needs at least 8"):
+        fhgraph.estimate(sc.x1, sc.x2, None)
+
+
+def test_labels_none_on_a_scene_without_planes():
+    sc = simulate(0, sigma=1.0, off_plane_points=80, rng=3)
+    r = fhgraph.estimate(sc.x1, sc.x2, None, sigma=1.0)
+    assert r.H == {} or sum((r.labels >= 0)) < 0.2 * len(sc.x1)
+    assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 1.0
