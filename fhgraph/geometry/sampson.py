@@ -47,61 +47,70 @@ def epipolar_residuals(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian: 
 def homography_residuals(H: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian: bool = False):
     """Whitened Sampson residuals (N, 2) of x2 ~ H x1, and optionally d r / d vec(H), (N, 2, 9)."""
     N = len(x1)
-    X1 = np.column_stack([x1, np.ones(N)])
+    x, y = x1[:, 0], x1[:, 1]
     u, v = x2[:, 0], x2[:, 1]
-    h = X1 @ H.T  # (N, 3) = H x1
+    h1 = H[0, 0] * x + H[0, 1] * y + H[0, 2]
+    h2 = H[1, 0] * x + H[1, 1] * y + H[1, 2]
+    h3 = H[2, 0] * x + H[2, 1] * y + H[2, 2]
     # algebraic error: first two rows of [x2]_x H x1
-    e1 = v * h[:, 2] - h[:, 1]
-    e2 = h[:, 0] - u * h[:, 2]
-    # J_i = d eps / d (x, y, u, v)
+    e1 = v * h3 - h2
+    e2 = h1 - u * h3
+    # J_i = d eps / d (x, y, u, v): rows (p1, p2, 0, h3) and (q1, q2, -h3, 0)
     p1 = v * H[2, 0] - H[1, 0]
     p2 = v * H[2, 1] - H[1, 1]
     q1 = H[0, 0] - u * H[2, 0]
     q2 = H[0, 1] - u * H[2, 1]
-    h3 = h[:, 2]
-    a = p1 * p1 + p2 * p2 + h3 * h3
+    hh = h3 * h3
+    a = p1 * p1 + p2 * p2 + hh
     b = p1 * q1 + p2 * q2
-    c = q1 * q1 + q2 * q2 + h3 * h3
+    c = q1 * q1 + q2 * q2 + hh
     sa = np.sqrt(a)
-    d = c - b * b / a
+    ba = b / a
+    d = c - b * ba
     sd = np.sqrt(d)
-    w = e2 - (b / a) * e1
-    r = np.column_stack([e1 / sa, w / sd])
+    w = e2 - ba * e1
+    r = np.empty((N, 2))
+    r[:, 0] = e1 / sa
+    r[:, 1] = w / sd
     if not jacobian:
         return r
-    # d/d vec(H), columns H11 H12 H13 H21 H22 H23 H31 H32 H33 (row-major), each (N, 9)
-    x, y = x1[:, 0], x1[:, 1]
-    de1 = np.zeros((N, 9))
-    de1[:, 3:6] = -X1
-    de1[:, 6:9] = v[:, None] * X1
-    de2 = np.zeros((N, 9))
-    de2[:, 0:3] = X1
-    de2[:, 6:9] = -u[:, None] * X1
-    da = np.zeros((N, 9))
-    da[:, 3] = -2 * p1
-    da[:, 4] = -2 * p2
-    da[:, 6] = 2 * (p1 * v + h3 * x)
-    da[:, 7] = 2 * (p2 * v + h3 * y)
-    da[:, 8] = 2 * h3
-    db = np.zeros((N, 9))
-    db[:, 0] = p1
-    db[:, 1] = p2
-    db[:, 3] = -q1
-    db[:, 4] = -q2
-    db[:, 6] = v * q1 - u * p1
-    db[:, 7] = v * q2 - u * p2
-    dc = np.zeros((N, 9))
-    dc[:, 0] = 2 * q1
-    dc[:, 1] = 2 * q2
-    dc[:, 6] = 2 * (h3 * x - u * q1)
-    dc[:, 7] = 2 * (h3 * y - u * q2)
-    dc[:, 8] = 2 * h3
-    ba = (b / a)[:, None]
-    dr1 = de1 / sa[:, None] - (0.5 * e1 / (a * sa))[:, None] * da
-    dw = de2 - e1[:, None] * (db / a[:, None] - (b / (a * a))[:, None] * da) - ba * de1
-    dd = dc - 2 * ba * db + ba * ba * da
-    dr2 = dw / sd[:, None] - (0.5 * w / (d * sd))[:, None] * dd
-    return r, np.stack([dr1, dr2], axis=1)
+    # r1 = e1 / sqrt(a);  r2 = w / sqrt(d), w = e2 - (b/a) e1, d = c - b^2/a. With the derivatives of
+    # e1, e2, a, b, c with respect to vec(H) (row-major), both rows are combinations
+    #   d r1 = A1 de1 + B1 da,   d r2 = C2 de2 + C1 de1 + Cb db + Ca da + Cc dc
+    A1 = 1.0 / sa
+    B1 = -0.5 * e1 / (a * sa)
+    g = 1.0 / sd
+    dl = -0.5 * w / (d * sd)
+    C2 = g
+    C1 = -g * ba
+    Cb = -g * e1 / a - 2.0 * dl * ba
+    Ca = g * e1 * ba / a + dl * ba * ba
+    Cc = dl
+    # non-zero entries: de1: H2* = -X, H3* = v X; de2: H1* = X, H3* = -u X;
+    # da: H21 -2p1, H22 -2p2, H31 2(p1 v + h3 x), H32 2(p2 v + h3 y), H33 2 h3;
+    # db: H11 p1, H12 p2, H21 -q1, H22 -q2, H31 v q1 - u p1, H32 v q2 - u p2;
+    # dc: H11 2 q1, H12 2 q2, H31 2(h3 x - u q1), H32 2(h3 y - u q2), H33 2 h3
+    J = np.empty((N, 2, 9))
+    J1, J2 = J[:, 0], J[:, 1]
+    J1[:, 0] = J1[:, 1] = J1[:, 2] = 0.0
+    J1[:, 3] = -A1 * x - 2.0 * B1 * p1
+    J1[:, 4] = -A1 * y - 2.0 * B1 * p2
+    J1[:, 5] = -A1
+    J1[:, 6] = A1 * v * x + 2.0 * B1 * (p1 * v + h3 * x)
+    J1[:, 7] = A1 * v * y + 2.0 * B1 * (p2 * v + h3 * y)
+    J1[:, 8] = A1 * v + 2.0 * B1 * h3
+    J2[:, 0] = C2 * x + Cb * p1 + 2.0 * Cc * q1
+    J2[:, 1] = C2 * y + Cb * p2 + 2.0 * Cc * q2
+    J2[:, 2] = C2
+    J2[:, 3] = -C1 * x - Cb * q1 - 2.0 * Ca * p1
+    J2[:, 4] = -C1 * y - Cb * q2 - 2.0 * Ca * p2
+    J2[:, 5] = -C1
+    J2[:, 6] = ((C1 * v - C2 * u) * x + Cb * (v * q1 - u * p1) + 2.0 * Ca * (p1 * v + h3 * x)
+                + 2.0 * Cc * (h3 * x - u * q1))
+    J2[:, 7] = ((C1 * v - C2 * u) * y + Cb * (v * q2 - u * p2) + 2.0 * Ca * (p2 * v + h3 * y)
+                + 2.0 * Cc * (h3 * y - u * q2))
+    J2[:, 8] = C1 * v - C2 * u + 2.0 * (Ca + Cc) * h3
+    return r, J
 
 
 def sampson_F(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
