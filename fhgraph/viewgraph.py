@@ -16,11 +16,20 @@ p), its own data factors and gauge prior. With ``link=True`` the pairs are tied 
   ``ViewGraphResult.skipped`` (forward motion along a corridor is the typical case).
 
 Weighting. Each image observation enters every pair that uses it, so the pairwise data terms count
-it up to (track length - 1) times, which makes the linked covariances too small. ``weighting="split"``
-(needs ``tracks``) divides each observation's information among the pairs that use it: the
-residual of a point in pair (i, j) is scaled by 1 / sqrt((m_i + m_j) / 2), with m_v the number of
-pairs of the graph that contain this track's observation in view v. ``weighting="none"`` counts
-every pair fully (the plain sum of the per-pair costs).
+it up to (track length - 1) times, which makes the linked covariances too small. With m the mean,
+over the pair's two views, of the number of pairs of the graph that contain the track's observation
+(needs ``tracks``), the residual of a point in a pair is scaled by sqrt(w):
+
+* ``weighting="none"``: w = 1, every pair counted fully (the plain sum of the per-pair costs);
+* ``weighting="split"``: w = 1 / m, each observation's information divided among its pairs;
+* ``weighting="track"``: w = 2 / (m + 1) (= 2 / L for a track seen in L views of an all-pairs graph;
+  1 for a single pair).
+
+Measured by Monte Carlo (``benchmarks/bench_viewgraph.py`` and the note of issue 5; all-pairs graphs of
+4 and 6 views, homography links, 60-100 noise draws, transfers of plane points): the ratio of the
+empirical to the predicted transfer variance is 1.69 and 2.85 with "none" (overconfident), 0.61 and
+0.61 with "split" (too cautious) and 0.89 and 1.01 with "track" (NEES 1.80 and 1.97 for 2 dof). The
+weights change the estimate only slightly (the points are reweighted, not removed).
 
 Elimination: GTSAM's COLAMD ordering on the sparse graph; pairs only share factors with pairs of
 common triplets, so the cost grows about linearly with the number of pairs for a sequence.
@@ -156,7 +165,7 @@ class ViewGraph:
             x_i, x_j: (N, 2) pixel coordinates in views i and j.
             labels: (N,) global plane ids shared by all pairs (-1 = on no plane).
             tracks: optional (N,) global track (3D point) ids, needed for epipolar transfer links
-                and for ``weighting="split"``.
+                and for ``weighting`` other than "none".
             priors: optional priors of this pair, as for :func:`fhgraph.estimate`.
         """
         for name, v in (("i", i), ("j", j)):
@@ -179,31 +188,37 @@ class ViewGraph:
         self._pairs[(int(i), int(j))] = _Pair(int(i), int(j), x_i, x_j, labels, tracks, list(priors or []))
 
     # ----------------------------------------------------------------------------------------
-    def _weights(self, pairs: list) -> dict:
-        """Per pair, per point 1 / sqrt(mean over the two views of the number of pairs using it)."""
+    def _weights(self, pairs: list, weighting: str) -> dict:
+        """Per pair, per point residual weight sqrt(1 / m) ("split") or sqrt(2 / (m + 1)) ("track"), m
+        the mean over the two views of the number of pairs using the observation."""
         count = {}
         for P in pairs:
             if P.tracks is None:
-                raise ValueError(f"weighting: 'split' needs tracks for every pair; pair ({P.i}, {P.j}) has none")
+                raise ValueError(f"weighting: {weighting!r} needs tracks for every pair; pair ({P.i}, {P.j}) has none")
             for t in P.tracks:
                 for v in (P.i, P.j):
                     count[(v, int(t))] = count.get((v, int(t)), 0) + 1
         out = {}
         for P in pairs:
             m = np.array([(count[(P.i, int(t))] + count[(P.j, int(t))]) / 2 for t in P.tracks])
-            out[(P.i, P.j)] = 1.0 / np.sqrt(m)
+            out[(P.i, P.j)] = np.sqrt(1.0 / m if weighting == "split" else 2.0 / (m + 1.0))
         return out
 
-    def optimize(self, link: bool = True, *, links=("homography", "transfer"), link_sigma=None,
+    def optimize(self, link: bool = True, *, links=("homography",), link_sigma=None,
                  weighting: str = "none", min_transfer_angle: float = 5.0, options=None) -> ViewGraphResult:
         """Estimate every pair (jointly, as :func:`fhgraph.estimate`), then solve the whole graph.
 
         Args:
             link: add links between pairs (else the pairs are independent; the same estimates as
                 per-pair :func:`fhgraph.estimate`).
-            links: which link types: "homography" (composition) and/or "transfer" (epipolar).
+            links: which link types: "homography" (composition, the default) and/or "transfer"
+                (epipolar). On the Corridor, homography links alone lowered the mean Zhang distance
+                to the calibrated F from 4.22 to 3.39 px, transfer links alone raised it to 4.73
+                (106 of 165 triplets skipped as collinear), both gave 3.88; on synthetic arcs transfer
+                links also made F slightly worse, and they slow convergence.
             link_sigma: sigma of the composition links, pixels (default: the graph's sigma).
-            weighting: "none" or "split" (see the module docstring).
+            weighting: "none", "split" or "track" (see the module docstring; "track" gives honest
+                covariances in our measurements).
             min_transfer_angle: degrees; triplets whose camera centres look more collinear are not
                 given transfer links.
             options: :class:`SolverOptions` or a dict.
@@ -214,12 +229,12 @@ class ViewGraph:
         bad = [k for k in links if k not in ("homography", "transfer")]
         if bad:
             raise ValueError(f"links: expected 'homography' and/or 'transfer', got {bad}")
-        weighting = chk.check_choice(weighting, "weighting", ("none", "split"))
+        weighting = chk.check_choice(weighting, "weighting", ("none", "split", "track"))
         link_sigma = self.sigma if link_sigma is None else chk.check_sigma(link_sigma, "link_sigma")
         opts = as_options(options)
         pairs = list(self._pairs.values())
         index = {(P.i, P.j): p for p, P in enumerate(pairs)}
-        weights = self._weights(pairs) if weighting == "split" else {}
+        weights = self._weights(pairs, weighting) if weighting != "none" else {}
         problems, params, singles = [], [], []
         for p, P in enumerate(pairs):
             try:
@@ -229,7 +244,7 @@ class ViewGraph:
                 raise type(exc)(f"pair ({P.i}, {P.j}): {exc}") from exc
             pr = copy.copy(r._state["problem"])
             pr.pair = p
-            if weighting == "split":
+            if weighting != "none":
                 w = weights[(P.i, P.j)]
                 pr.weights = {"off": w[P.labels < 0]}
                 for k, pid in enumerate(pr.plane_ids):

@@ -104,9 +104,30 @@ def test_split_weighting_needs_tracks_and_misuse():
         fhgraph.ViewGraph().optimize()
 
 
-def test_split_weighting_runs_and_lowers_the_information():
+def test_weightings_lower_the_information_in_order():
+    """none > track > split in information; for an all-pairs graph of 4 views every observation is
+    used by m = 3 pairs, so the data terms are scaled by 1, 2/4 and 1/3."""
     sq = simulate_sequence(4, 1, sigma=1.0, rng=7)
-    a = build(sq).optimize(True)
-    b = build(sq).optimize(True, weighting="split")
     x = sq.x[0][:4]
-    assert np.trace(b.pairs[(0, 1)].covariance_transfer(0, x).sum(0)) > np.trace(a.pairs[(0, 1)].covariance_transfer(0, x).sum(0))
+    tr = {w: np.trace(build(sq).optimize(False, weighting=w).pairs[(0, 1)].covariance_transfer(0, x).sum(0))
+          for w in ("none", "track", "split")}
+    # unlinked: the covariance scales exactly by 1 / w
+    assert tr["track"] / tr["none"] == pytest.approx(2.0, rel=0.05)
+    assert tr["split"] / tr["none"] == pytest.approx(3.0, rel=0.05)
+
+
+def test_track_weighting_is_calibrated_by_monte_carlo():
+    sq = simulate_sequence(4, 2, points_per_plane=30, off_plane_points=30, step_degrees=15, sigma=0, rng=0)
+    rng = np.random.default_rng(1)
+    m = sq.labels == 0
+    xq, yq = sq.x_true[0][m][:3], sq.x_true[1][m][:3]
+    err, cov = [], []
+    for _ in range(40):
+        s = sq.with_noise(1.0, rng)
+        r = build(s).optimize(True, weighting="track").pairs[(0, 1)]
+        y = np.column_stack([xq, np.ones(3)]) @ r.H[0].T
+        err.append(y[:, :2] / y[:, 2:] - yq)
+        cov.append(r.covariance_transfer(0, xq))
+    err, cov = np.array(err), np.array(cov)
+    ratio = np.mean([(err[:, q] ** 2).sum(1).mean() / np.trace(cov[:, q].mean(0)) for q in range(3)])
+    assert 0.65 < ratio < 1.4  # 40 draws: about +-25% sampling spread; "none" gives 1.7, "split" 0.6
