@@ -90,6 +90,31 @@ def _depths(Rot: np.ndarray, C: np.ndarray, X: np.ndarray) -> np.ndarray:
     return (X - C) @ Rot[2]
 
 
+def _draw_points(rng, centres, n_planes, points_per_plane, off_plane_points):
+    """(X (N, 3), labels (N,), planes {k: pi}) of the protocol, or None when no plane normal within
+    70 degrees of the directions to all camera ``centres`` was found."""
+    cos70 = np.cos(np.deg2rad(70.0))
+    pts, labs, planes = [], [], {}
+    for k in range(n_planes):
+        c = rng.uniform(-2.0, 2.0, 3)
+        for _ in range(1000):
+            n = _unit(rng)
+            if all(abs(n @ (C - c)) / np.linalg.norm(C - c) >= cos70 for C in centres):
+                break
+        else:
+            return None
+        a = np.cross(n, _unit(rng))
+        a /= np.linalg.norm(a)
+        b = np.cross(n, a)
+        st = rng.uniform(-2.0, 2.0, (points_per_plane, 2))
+        pts.append(c + st[:, :1] * a + st[:, 1:] * b)
+        labs.append(np.full(points_per_plane, k))
+        planes[k] = np.append(n, -n @ c)
+    pts.append(rng.uniform(-3.0, 3.0, (off_plane_points, 3)))
+    labs.append(np.full(off_plane_points, -1))
+    return np.vstack(pts), np.concatenate(labs).astype(int), planes
+
+
 def simulate(
     n_planes: int = 1,
     *,
@@ -119,7 +144,6 @@ def simulate(
     if not np.isfinite(sigma) or sigma < 0:
         raise ValueError(f"sigma: expected a finite non-negative number of pixels, got {sigma!r}")
     rng = as_rng(rng)
-    cos70 = np.cos(np.deg2rad(70.0))
     for _ in range(10_000):
         C1 = 10.0 * _unit(rng)
         R1 = _look_at(C1, 0.5 * rng.standard_normal(3))
@@ -131,36 +155,15 @@ def simulate(
         else:
             C2 = C1 + 3.0 * R1[0]
             R2 = R1
-        pts, labs, planes = [], [], {}
-        ok = True
-        for k in range(n_planes):
-            c = rng.uniform(-2.0, 2.0, 3)
-            for _ in range(1000):
-                n = _unit(rng)
-                d1, d2 = C1 - c, C2 - c
-                if (abs(n @ d1) / np.linalg.norm(d1) >= cos70 and abs(n @ d2) / np.linalg.norm(d2) >= cos70):
-                    break
-            else:
-                ok = False
-                break
-            a = np.cross(n, _unit(rng))
-            a /= np.linalg.norm(a)
-            b = np.cross(n, a)
-            st = rng.uniform(-2.0, 2.0, (points_per_plane, 2))
-            pts.append(c + st[:, :1] * a + st[:, 1:] * b)
-            labs.append(np.full(points_per_plane, k))
-            planes[k] = np.append(n, -n @ c)
-        if not ok:
+        drawn = _draw_points(rng, [C1, C2], n_planes, points_per_plane, off_plane_points)
+        if drawn is None:
             continue
-        pts.append(rng.uniform(-3.0, 3.0, (off_plane_points, 3)))
-        labs.append(np.full(off_plane_points, -1))
-        X = np.vstack(pts)
+        X, labels, planes = drawn
         if min(_depths(R1, C1, X).min(), _depths(R2, C2, X).min()) < 1.0:
             continue
         break
     else:  # pragma: no cover - the protocol practically never fails 10,000 times
         raise RuntimeError("simulate: could not draw a valid scene")
-    labels = np.concatenate(labs).astype(int)
     P1 = R1 @ np.hstack([np.eye(3), -C1[:, None]])
     P2 = R2 @ np.hstack([np.eye(3), -C2[:, None]])
     u1, u2 = project(P1, X), project(P2, X)
@@ -223,7 +226,6 @@ def simulate_sequence(n_views: int = 4, n_planes: int = 2, *, sigma: float = 1.0
     if not isinstance(n_views, (int, np.integer)) or n_views < 2:
         raise ValueError(f"n_views: expected an integer >= 2, got {n_views!r}")
     rng = as_rng(rng)
-    cos70 = np.cos(np.deg2rad(70.0))
     for _ in range(10_000):
         az0, el = rng.uniform(0, 2 * np.pi), rng.uniform(-0.3, 0.3)
         Cs = []
@@ -232,29 +234,10 @@ def simulate_sequence(n_views: int = 4, n_planes: int = 2, *, sigma: float = 1.0
             e = el + 0.05 * rng.standard_normal()
             Cs.append(10.0 * np.array([np.cos(az) * np.cos(e), np.sin(az) * np.cos(e), np.sin(e)]))
         Rs = [_look_at(C, 0.3 * rng.standard_normal(3)) for C in Cs]
-        pts, labs, planes = [], [], {}
-        ok = True
-        for k in range(n_planes):
-            c = rng.uniform(-2.0, 2.0, 3)
-            for _ in range(1000):
-                n = _unit(rng)
-                if all(abs(n @ (C - c)) / np.linalg.norm(C - c) >= cos70 for C in Cs):
-                    break
-            else:
-                ok = False
-                break
-            a = np.cross(n, _unit(rng))
-            a /= np.linalg.norm(a)
-            b = np.cross(n, a)
-            st = rng.uniform(-2.0, 2.0, (points_per_plane, 2))
-            pts.append(c + st[:, :1] * a + st[:, 1:] * b)
-            labs.append(np.full(points_per_plane, k))
-            planes[k] = np.append(n, -n @ c)
-        if not ok:
+        drawn = _draw_points(rng, Cs, n_planes, points_per_plane, off_plane_points)
+        if drawn is None:
             continue
-        pts.append(rng.uniform(-3.0, 3.0, (off_plane_points, 3)))
-        labs.append(np.full(off_plane_points, -1))
-        X = np.vstack(pts)
+        X, labels, planes = drawn
         if min(_depths(R, C, X).min() for R, C in zip(Rs, Cs)) < 1.0:
             continue
         break
@@ -266,4 +249,4 @@ def simulate_sequence(n_views: int = 4, n_planes: int = 2, *, sigma: float = 1.0
     Ps = [K @ P for P in Ps]
     xt = np.stack([project(P, X) for P in Ps])
     return SequenceScene(x=xt + sigma * rng.standard_normal(xt.shape), x_true=xt,
-                         labels=np.concatenate(labs).astype(int), P=Ps, X=X, planes=planes, sigma=float(sigma))
+                         labels=labels, P=Ps, X=X, planes=planes, sigma=float(sigma))
