@@ -226,7 +226,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     problem = PairProblem(x1=x1n, x2=x2n, labels=labels, plane_ids=ids, sigma=sigma_used * s, method=method,
                           parameterization=parameterization, j=j, gauge=params, T1=T1, T2=T2,
                           priors=priors)
-    out = solve(problem.graph(), problem.values(params), opts)
+    values0 = problem.values(params)
+    if robust is not None:  # the first solve is already weighted, at the initial values
+        problem.weights = {key: np.sqrt(robust.weight(d)) for key, d in _point_distances(problem, values0, s).items()}
+    out = solve(problem.graph(), values0, opts)
     iterations, history = out.iterations, list(out.history)
     if robust is not None:
         out, its = _irls(problem, out, robust, s, opts)

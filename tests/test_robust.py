@@ -88,3 +88,14 @@ def test_robust_misuse():
         fhgraph.estimate(sc.x1, sc.x2, sc.labels, robust="huber")
     with pytest.raises(ValueError, match="robust: the linear method takes no robust loss"):
         fhgraph.estimate(sc.x1, sc.x2, sc.labels, method="linear", robust=fhgraph.RobustLoss())
+
+
+def test_robust_refinement_starts_weighted_from_a_good_initial_F():
+    """With half the matches wrong, a good warm start must not be lost to an unweighted first solve."""
+    sc = simulate(0, sigma=0.5, off_plane_points=60, rng=5)
+    rng = np.random.default_rng(3)
+    x1 = np.vstack([sc.x1, rng.uniform(-256, 256, (60, 2))])
+    x2 = np.vstack([sc.x2, rng.uniform(-256, 256, (60, 2))])
+    r = fhgraph.estimate(x1, x2, -np.ones(120, int), sigma=0.5, initial={"F": sc.F},
+                         robust=fhgraph.RobustLoss("cauchy", 1.0))
+    assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 0.5
