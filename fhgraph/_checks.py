@@ -34,10 +34,15 @@ def check_points(x, name: str) -> np.ndarray:
         a = a[:, 0, :]
     if a.ndim != 2 or a.shape[1] != 2:
         raise ValueError(f"{name}: expected shape (N, 2) or (N, 1, 2), got {a.shape}")
-    a = a.astype(np.float64)
+    if np.issubdtype(a.dtype, np.timedelta64) or np.issubdtype(a.dtype, np.datetime64):
+        raise TypeError(f"{name}: expected real coordinates, got dtype {a.dtype}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = a.astype(np.float64)
     if not np.all(np.isfinite(a)):
         bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
         raise ValueError(f"{name}: expected finite coordinates, got NaN or inf in rows {bad[:10].tolist()}")
+    if a.size and np.abs(a).max() > 1e12:
+        raise ValueError(f"{name}: expected pixel coordinates of magnitude below 1e12, got {np.abs(a).max():.3g}")
     return a
 
 
@@ -56,7 +61,8 @@ def check_labels(labels, n: int) -> np.ndarray:
     if isinstance(labels, (str, bytes)) or not hasattr(labels, "__len__"):
         raise TypeError(f"labels: expected an (N,) array of integers, got {type(labels).__name__}")
     a = np.asarray(labels)
-    if a.dtype == object or a.dtype == bool or not np.issubdtype(a.dtype, np.number):
+    if a.dtype == object or a.dtype == bool or not np.issubdtype(a.dtype, np.number) \
+            or np.issubdtype(a.dtype, np.complexfloating):
         raise TypeError(f"labels: expected integers (-1 or plane ids >= 0), got dtype {a.dtype}")
     if a.ndim != 1 or len(a) != n:
         raise ValueError(f"labels: expected shape ({n},), one label per point, got {a.shape}")
@@ -64,6 +70,10 @@ def check_labels(labels, n: int) -> np.ndarray:
         if not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
             bad = a[~np.isfinite(a) | (a != np.round(a))]
             raise ValueError(f"labels: expected integral values (-1 or plane ids >= 0), got {bad[:5].tolist()}")
+    if a.size and np.min(a) < -1:
+        raise ValueError(f"labels: expected -1 (no plane) or plane ids >= 0, got {np.unique(a[a < -1])[:5].tolist()}")
+    if a.size and np.max(a) > 2**62:
+        raise ValueError(f"labels: expected plane ids below 2**62, got {a[a > 2**62][:5].tolist()}")
     a = a.astype(np.int64)
     if np.any(a < -1):
         raise ValueError(f"labels: expected -1 (no plane) or plane ids >= 0, got {np.unique(a[a < -1])[:5].tolist()}")
@@ -79,7 +89,10 @@ def check_sigma(sigma, name: str = "sigma", allow_estimate: bool = False):
                          + (" or 'estimate'" if allow_estimate else "") + f", got {sigma!r}")
     if isinstance(sigma, bool) or not isinstance(sigma, (numbers.Real, np.floating, np.integer)):
         raise TypeError(f"{name}: expected a positive number of pixels, got {type(sigma).__name__}")
-    s = float(sigma)
+    try:
+        s = float(sigma)
+    except OverflowError:
+        raise ValueError(f"{name}: expected a positive finite number of pixels, got {sigma!r}") from None
     if not np.isfinite(s) or s <= 0:
         raise ValueError(f"{name}: expected a positive finite number of pixels, got {sigma!r}")
     return s
@@ -92,13 +105,17 @@ def check_choice(value, name: str, choices: tuple[str, ...]) -> str:
 
 
 def check_matrix3(M, name: str) -> np.ndarray:
-    """A finite (3, 3) float matrix that is not zero."""
+    """A finite (3, 3) float matrix that is not zero, scaled to max |entry| = 1 (for up-to-scale F, H)."""
+    if np.iscomplexobj(M):
+        raise TypeError(f"{name}: expected a real (3, 3) matrix, got complex values")
     try:
         a = np.asarray(M, dtype=float)
+    except OverflowError:
+        raise ValueError(f"{name}: expected a finite non-zero (3, 3) matrix") from None
     except (TypeError, ValueError):
         raise TypeError(f"{name}: expected a (3, 3) numeric matrix, got {type(M).__name__}") from None
     if a.shape != (3, 3):
         raise ValueError(f"{name}: expected shape (3, 3), got {a.shape}")
     if not np.all(np.isfinite(a)) or not np.any(a):
         raise ValueError(f"{name}: expected a finite non-zero (3, 3) matrix")
-    return a
+    return a / np.abs(a).max()  # scale-free: F and H are defined up to scale

@@ -43,8 +43,11 @@ def plane_parallax_F(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarra
     Each off-plane match gives a line x2 x (H x1) through e2; e2 is their least-squares meet.
     """
     lines = np.cross(to_homogeneous(x2), to_homogeneous(x1) @ H.T)
-    lines /= np.linalg.norm(lines, axis=1, keepdims=True)
-    _, _, Vt = np.linalg.svd(lines, full_matrices=False)
+    norms = np.linalg.norm(lines, axis=1)
+    keep = norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300)
+    if keep.sum() < 2:  # matches that H maps exactly carry no parallax
+        return None
+    _, _, Vt = np.linalg.svd(lines[keep] / norms[keep, None], full_matrices=False)
     return normalize_matrix(skew(Vt[-1]) @ H)
 
 
@@ -67,14 +70,50 @@ def _check_planes(x1, x2, labels, sigma):
     return off, ids
 
 
-def _check_determined(n_off: int, ids: list, n: int, method: str):
+def _design_rank(x1: np.ndarray, x2: np.ndarray, rows: int) -> int:
+    """Numerical rank (relative 1e-9) of the Hartley-normalized linear system of x2^T F x1 = 0
+    (rows == 1, N x 9) or of x2 ~ H x1 (rows == 2, 2N x 9)."""
+    from .geometry import hartley_transform
+
+    p1 = to_homogeneous(x1) @ hartley_transform(x1).T
+    p2 = to_homogeneous(x2) @ hartley_transform(x2).T
+    if rows == 1:
+        M = (p2[:, :, None] * p1[:, None, :]).reshape(len(p1), 9)
+    else:
+        z = np.zeros_like(p1)
+        M = np.vstack([np.hstack([z, -p2[:, 2:3] * p1, p2[:, 1:2] * p1]),
+                       np.hstack([p2[:, 2:3] * p1, z, -p2[:, 0:1] * p1])])
+    sv = np.linalg.svd(M, compute_uv=False)
+    return int(np.sum(sv > 1e-9 * sv[0])) if sv[0] > 0 else 0
+
+
+def _check_determined(x1, x2, labels, ids: list, method: str):
+    off = labels < 0
+    n_off, n = int(off.sum()), len(x1)
     if not ids and n < 8:
         raise ValueError(f"x1, x2: {n} point(s) on no plane; F needs at least 8 points when no plane is labelled")
-    if len(ids) == 1 and n_off < 2 and method != "linear":
+    if len(ids) == 1 and n_off < 2:
         raise DegenerateError(
             f"all points but {n_off} lie on plane {ids[0]}: F is not determined (it needs at least 2 points "
             "off the plane, or a second plane); the homography still is: use "
             "fhgraph.estimate_homography(x1, x2) for it alone")
+    if method != "joint" or not ids:
+        # F from the epipolar constraints of all points: needs an 8-dimensional row space
+        rank = _design_rank(x1, x2, 1)
+        if rank < 8 and not (method == "joint" and len(ids) >= 1):
+            raise DegenerateError(
+                f"no epipole can be found: the {n} matches give only {rank} independent epipolar equations "
+                "(F needs 8): too few distinct matches, repeated points, or all points on one plane (then "
+                "label them as a plane and use fhgraph.estimate_homography)"
+                + (f"; the points off plane {ids[0]} seem to lie on it" if len(ids) == 1 else ""))
+    if method != "joint":  # each H alone from its own points (the joint H also borrows from F)
+        for pid in ids:
+            m = labels == pid
+            if _design_rank(x1[m], x2[m], 2) < 8:
+                raise DegenerateError(
+                    f"plane {pid}: its {int(m.sum())} points do not determine a homography (fewer than 4 in "
+                    "general position, e.g. all but one collinear); use method='joint' with points off the "
+                    "plane, or add points that span the plane")
 
 
 def _initial_F(x1, x2, labels, ids, Hs, fallback_only=False):
@@ -88,7 +127,9 @@ def _initial_F(x1, x2, labels, ids, Hs, fallback_only=False):
     for pid, H in zip(ids, Hs):
         other = labels != pid
         if other.sum() >= 2:
-            cands.append(plane_parallax_F(H, x1[other], x2[other]))
+            F = plane_parallax_F(H, x1[other], x2[other])
+            if F is not None:
+                cands.append(F)
     if not cands:
         raise DegenerateError("no epipole can be found: fewer than 8 points and no plane with 2 points off it")
     costs = [float(np.sum(sampson_F(F, x1, x2))) for F in cands]
@@ -114,6 +155,8 @@ def _parse_initial(initial, ids):
         raise TypeError("initial['H']: expected a dict plane id -> (3, 3) H")
     out = {}
     for k, H in Hd.items():
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise TypeError(f"initial['H']: expected integer plane ids as keys, got {k!r}")
         if int(k) not in ids:
             raise ValueError(f"initial['H']: plane {k} is not among the labelled planes {ids}")
         out[int(k)] = chk.check_matrix3(H, f"initial['H'][{k}]")
@@ -185,7 +228,9 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         raise ValueError("detection: only used with labels=None (automatic plane and outlier detection)")
     labels = chk.check_labels(labels, len(x1))
     off, ids = _check_planes(x1, x2, labels, sigma)
-    _check_determined(int(off.sum()), ids, len(x1), method)
+    _check_determined(x1, x2, labels, ids, method)
+    if priors is not None and not isinstance(priors, (list, tuple)):
+        raise TypeError(f"priors: expected a list of fhgraph prior objects, got {type(priors).__name__}")
     priors = list(priors or [])
     for p in priors:
         if not hasattr(p, "factors"):

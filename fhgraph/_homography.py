@@ -73,6 +73,11 @@ def estimate_homography(x1, x2, *, method: str = "lm", sigma=1.0, initial=None, 
         sv = np.linalg.svd(x - x.mean(axis=0), compute_uv=False)
         if sv[1] / np.sqrt(len(x)) <= 1e-9 * max(sv[0], 1e-300):
             raise DegenerateError(f"the points are collinear in {name}: the homography is not determined")
+    from ._estimate import _design_rank
+
+    if _design_rank(x1, x2, 2) < 8:
+        raise DegenerateError(f"the {len(x1)} matches do not determine a homography (fewer than 4 in general "
+                              "position, e.g. all but one collinear, or repeated points)")
     H0 = normalize_matrix(chk.check_matrix3(initial, "initial")) if initial is not None else dlt_homography(x1, x2)
     if method == "linear":
         res = np.sqrt(sampson_H(H0, x1, x2))

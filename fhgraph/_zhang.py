@@ -33,8 +33,8 @@ def _check_image_size(image_size) -> tuple[float, float]:
         size = np.asarray(image_size, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"image_size: expected two positive numbers (W, H), got {image_size!r}") from exc
-    if size.shape != (2,) or not np.all(np.isfinite(size)) or not np.all(size > 0):
-        raise ValueError(f"image_size: expected two positive numbers (W, H), got {image_size!r}")
+    if size.shape != (2,) or not np.all(np.isfinite(size)) or not np.all(size > 0) or np.any(size > 1e9):
+        raise ValueError(f"image_size: expected two positive numbers (W, H) up to 1e9 px, got {image_size!r}")
     return float(size[0]), float(size[1])
 
 

@@ -22,12 +22,27 @@ def fundamental_from_cameras(P1: np.ndarray, P2: np.ndarray) -> np.ndarray:
     Normalized to unit Frobenius norm with its entry of largest magnitude positive. This is the
     calibrated F of the paper's real experiment ("CALI").
     """
-    P1 = np.asarray(P1, dtype=float)
-    P2 = np.asarray(P2, dtype=float)
-    if P1.shape != (3, 4) or P2.shape != (3, 4):
-        raise ValueError(f"P1 and P2: expected (3, 4) camera matrices, got {P1.shape} and {P2.shape}")
-    e2 = P2 @ camera_centre(P1)
+    P1, P2 = _check_camera(P1, "P1"), _check_camera(P2, "P2")
+    C1 = camera_centre(P1)
+    e2 = P2 @ C1
+    if np.linalg.norm(e2) <= 1e-12 * np.linalg.norm(P2):
+        raise ValueError("P1 and P2: the two cameras have the same centre; F is not defined")
     return normalize_matrix(skew(e2) @ P2 @ np.linalg.pinv(P1))
+
+
+def _check_camera(P, name: str) -> np.ndarray:
+    try:
+        a = np.asarray(P, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise TypeError(f"{name}: expected a (3, 4) numeric camera matrix, got {type(P).__name__}") from None
+    if a.shape != (3, 4):
+        raise ValueError(f"P1 and P2: expected (3, 4) camera matrices, got {name} of shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: expected a finite camera matrix")
+    sv = np.linalg.svd(a, compute_uv=False)
+    if sv[0] == 0 or sv[2] <= 1e-12 * sv[0]:
+        raise ValueError(f"{name}: expected a camera matrix of rank 3")
+    return a
 
 
 def homography_from_plane(P1: np.ndarray, P2: np.ndarray, plane: np.ndarray) -> np.ndarray:

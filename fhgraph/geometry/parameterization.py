@@ -194,12 +194,14 @@ def algorithm1(F: np.ndarray, Hs: list[np.ndarray], j: int | None = None):
 
 
 def reduced_to_full(e2: np.ndarray, R: np.ndarray, vs: list[np.ndarray], j: int):
-    """(A (9,), [vbar_k]) of the full form giving the same F and H_k, with e2^T A = 0.
+    """(A (9,), [vbar_k]) of the full form, for the unit epipole e2 / |e2|, giving the same F (up to
+    the scale |e2|) and the same H_k, with e2^T A = 0.
 
-    A = (I - e e^T) A_F and vbar_k = v_k - A_F^T e2 (the eta-shift of eq. 6 with eta = -A_F^T e2).
+    With u = e2 / |e2|: A = (I - u u^T) A_F and vbar_k = |e2| v_k - A_F^T u (the eta-shift of eq. 6).
     """
     A_F = embed_R(R, j)
-    e2 = e2 / np.linalg.norm(e2)
-    A = A_F - np.outer(e2, e2 @ A_F)
-    vbars = [np.asarray(v) - A_F.T @ e2 for v in vs]
+    n = np.linalg.norm(e2)
+    u = e2 / n  # H = A_F - e2 v^T = A_F - u (n v)^T
+    A = A_F - np.outer(u, u @ A_F)
+    vbars = [n * np.asarray(v) - A_F.T @ u for v in vs]
     return A.ravel(), vbars
