@@ -21,7 +21,10 @@ in MiB, image quantities in pixels; sigma = 1 px everywhere.
 
    A ratio above 1 / NEES above 2 means the predicted covariance is too small (overconfident). Also
    per variant the transfer error of eq. (17) (RMS of d(x_true[j], H_k x_true[i]) over all plane
-   points) and the epipolar error of eq. (18), averaged over the 6 pairs (and planes) and the draws.
+   points) and the epipolar error of eq. (18), averaged over the 6 pairs (and planes) and the draws,
+   and, per linked variant, the empirical MSE and the predicted variance relative to "unlinked" (the
+   real accuracy gain of linking against the claimed one). The same draws are also solved with
+   tighter composition links (``link_sigma`` in ``link_sigma_sweep``, both weightings).
 
 2. **Time and memory vs the number of pairs.** Modes: "linked" = ``ViewGraph.optimize(link=True,
    links=("homography",))``, "unlinked" = ``ViewGraph.optimize(link=False)``, "per_pair" = a loop of
@@ -29,28 +32,43 @@ in MiB, image quantities in pixels; sigma = 1 px everywhere.
    ``simulate_sequence(V, 2, step_degrees=5, sigma=1)`` for V = 3 ... 11 (V (V - 1) / 2 pairs, about
    V^3 / 3 composition links); (b) "chain3": the first V views of one ``simulate_sequence(50, 2,
    step_degrees=1.5, sigma=1)``, each view paired with its next 3 neighbours ((v, v+1), (v, v+2),
-   (v, v+3); 3 V - 6 pairs, about 6 links per view, so the graph is banded), V = 10 ... 50. Each
-   (sequence, V, mode) runs in a fresh subprocess (warmed up on a 3-view graph): the first call gives
-   the peak RSS increase (VmHWM, reset through /proc/self/clear_refs just before, minus VmRSS before),
-   further calls the time (median), and a separate call under ``tracemalloc`` the peak of the
-   Python/numpy allocations (GTSAM's C++ allocations are not traced). Fitted: slope of log(time) vs
-   log(pairs) and a straight line time = a + b * pairs (b: ms per extra pair). For "linked" also the
-   LM iterations, the iterations after which the cost is within 1e-8 (relative) of its final value,
-   and the time of one ``covariance_transfer`` query on the linked result (it builds
-   ``gtsam.Marginals`` of the whole graph).
+   (v, v+3); 3 V - 6 pairs, about 6 links per view, so the graph is banded), V = 10 ... 50. In each
+   of ``rounds`` rounds over all configurations (so that a burst of other load on the shared machine
+   spoils a few timings of many configurations, not all of one), each (sequence, V, mode) runs in a
+   fresh subprocess (warmed up on a 3-view graph): in the first round the first call gives the peak
+   RSS increase (VmHWM, reset through /proc/self/clear_refs just before, minus VmRSS before), and a
+   separate call under ``tracemalloc`` the peak of the Python/numpy allocations (GTSAM's C++
+   allocations are not traced); in every round up to ``reps`` calls (within ``budget_s``) give wall
+   and CPU (``time.process_time``) times, pooled over the rounds. Fitted on the minimum times (the
+   least disturbed by other load): slope of log(time) vs log(pairs) and a straight line
+   time = a + b * pairs (b: ms per extra pair).
+   For "linked" also: the LM iterations; the iterations after which the cost is within 1e-8
+   (relative) of its final value; the CPU time of the linked LM per iteration and pair, (linked -
+   per_pair) / (iterations x pairs); the parts of one LM iteration timed directly on the solved graph
+   (linearize, linear solve, error; best of 5); and the time of one ``covariance_transfer`` query on
+   the linked result (it builds ``gtsam.Marginals`` of the whole graph).
 
 3. **estimate_many.** ``--many`` independent pairs (``simulate(1 + t % 3, sigma=1, rng=(seed, t))``,
    20 points per plane and 20 off-plane) with executor None, ``ProcessPoolExecutor(1)`` and
-   ``ProcessPoolExecutor(2)`` (pool start-up and shut-down inside the timed region): wall time, and
+   ``ProcessPoolExecutor(2)`` (pool start-up and shut-down inside the timed region), ``many_reps``
+   rounds in rotating order: median wall time, CPU time (this process plus the pool's workers), and
    the largest difference of F, H_k, e2 (entries, unit-norm matrices) and final cost from the serial
-   results, which must be below 1e-12.
+   results, which must be below 1e-12 (and the same LM iteration counts).
+
+Finally (full run) a cProfile of one linked optimize of the 50-view chain, by phase.
 
 Results: ``benchmarks/results/viewgraph.md``, ``viewgraph.json`` and ``viewgraph_scaling.png``. Run
 from the repository root::
 
-    PYTHONPATH=. python3 benchmarks/bench_viewgraph.py           # full run (about 15 minutes)
+    PYTHONPATH=. python3 benchmarks/bench_viewgraph.py           # full run (15-25 minutes)
     PYTHONPATH=. python3 benchmarks/bench_viewgraph.py --quick   # < 1 minute, results to a temp dir
     PYTHONPATH=. python3 benchmarks/bench_viewgraph.py --smoke   # a few seconds (the smoke test)
+    PYTHONPATH=. python3 benchmarks/bench_viewgraph.py --only scaling many   # re-measure parts, merged
+    PYTHONPATH=. python3 benchmarks/bench_viewgraph.py --render benchmarks/results/viewgraph.json
+
+``--only`` keeps the other parts of an existing ``viewgraph.json`` of the same kind of run (full,
+quick or smoke) and notes the re-measured parts in the header; ``--render`` only rewrites the
+Markdown and the plot from a saved JSON.
 """
 
 from __future__ import annotations
@@ -61,6 +79,7 @@ import json
 import os
 import platform
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -112,22 +131,25 @@ class Config:
     all_pairs_views: tuple = (3, 4, 5, 6, 7, 8, 9, 10, 11)
     chain_views: tuple = (10, 20, 30, 40, 50)
     chain_total: int = 50  # views of the simulated chain sequence (prefixes are used)
-    reps: int = 3  # timed calls per (sequence, V, mode), at most
-    budget_s: float = 20.0  # time budget of the timed calls of one (sequence, V, mode)
+    rounds: int = 3  # rounds over all (sequence, V, mode) configurations
+    reps: int = 2  # timed calls per (sequence, V, mode) and round, at most
+    budget_s: float = 12.0  # time budget of the timed calls of one (sequence, V, mode) in one round
     subprocess: bool = True  # each (sequence, V, mode) in a fresh process (else in this one)
     tracemalloc: bool = True
     many: int = 1000  # pairs for estimate_many
     pool_sizes: tuple = (1, 2)
+    many_reps: int = 3  # rounds of estimate_many (executors in rotating order; medians reported)
     link_sigma_sweep: tuple = (0.1, 0.01)  # extra calibration variants with tighter composition links, px
     profile: bool = True  # cProfile of the linked 50-view chain
 
 
 FULL = Config()
-QUICK = Config(draws=30, all_pairs_views=(3, 5, 7), chain_views=(10, 20), chain_total=20, reps=1,
-               budget_s=2.0, tracemalloc=False, many=150, link_sigma_sweep=(), profile=False)
-SMOKE = Config(draws=2, probe_pairs=((0, 1),), probe_points=3, all_pairs_views=(3,), chain_views=(5,), chain_total=5,
-               reps=1, budget_s=0.5, subprocess=False, tracemalloc=False, many=8, link_sigma_sweep=(0.1,),
+QUICK = Config(draws=30, all_pairs_views=(3, 5, 7), chain_views=(10, 20), chain_total=20, rounds=1, reps=1,
+               budget_s=2.0, tracemalloc=False, many=150, many_reps=1, link_sigma_sweep=(),
                profile=False)
+SMOKE = Config(draws=2, probe_pairs=((0, 1),), probe_points=3, all_pairs_views=(3,), chain_views=(5,), chain_total=5,
+               rounds=1, reps=1, budget_s=0.5, subprocess=False, tracemalloc=False, many=8, many_reps=1,
+               link_sigma_sweep=(), profile=False)
 
 
 def _stats(values) -> dict:
@@ -330,21 +352,25 @@ def scaling_worker(kind: str, V: int, mode: str, chain_total: int, reps: int, bu
     _run_mode(mode, warm, all_pairs(3))  # first-call costs (imports, GTSAM set-up)
     rss0 = _status_kib("VmRSS")
     hwm_ok = _reset_hwm()
-    t0 = time.perf_counter()
+    st0 = _steal_ticks()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = _run_mode(mode, sq, pairs)
-    times = [time.perf_counter() - t0]
+    times, cpu = [time.perf_counter() - t0], [time.process_time() - c0]
     hwm = _status_kib("VmHWM")
     while len(times) < reps and sum(times) < budget_s:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _run_mode(mode, sq, pairs)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    steal = _steal_fraction(st0, _steal_ticks())
     traced_peak = None
     if traced:
         tracemalloc.start()
         _run_mode(mode, sq, pairs)
         traced_peak = tracemalloc.get_traced_memory()[1] / 2**20
         tracemalloc.stop()
-    row = {"kind": kind, "views": V, "pairs": len(pairs), "mode": mode, "time_s": _stats(times),
+    row = {"kind": kind, "views": V, "pairs": len(pairs), "mode": mode, "time_s": _stats(times), "cpu_s": _stats(cpu),
+           "times_raw": times, "cpu_raw": cpu, "steal_fraction": steal,
            "peak_rss_delta_mib": (hwm - rss0) / 1024 if hwm_ok else None, "rss_before_mib": rss0 / 1024,
            "tracemalloc_peak_mib": traced_peak}
     if mode == "per_pair":
@@ -365,6 +391,7 @@ def scaling_worker(kind: str, V: int, mode: str, chain_total: int, reps: int, bu
             k = sorted(pr.H)[0]
             pr.covariance_transfer(k, sq.x_true[pairs[0][0]][sq.labels == k][:5])
             row["covariance_query_s"] = time.perf_counter() - t0
+            row["lm_step_s"] = lm_step_times(pr)
     row["H_err_px_mean"] = float(np.mean([transfer_error(r.H[k], sq.x_true[i][sq.labels == k],
                                                          sq.x_true[j][sq.labels == k])
                                           for (i, j), r in results.items() for k in r.H]))
@@ -373,9 +400,52 @@ def scaling_worker(kind: str, V: int, mode: str, chain_total: int, reps: int, bu
     return row
 
 
-def _fit(rows: list) -> dict:
+def _best(f, reps: int = 5) -> float:
+    """Minimum CPU time (``time.process_time``, s) of ``reps`` calls of f."""
+    best = np.inf
+    for _ in range(reps):
+        c0 = time.process_time()
+        f()
+        best = min(best, time.process_time() - c0)
+    return float(best)
+
+
+def _steal_ticks() -> tuple:
+    """(steal, total) CPU ticks of the machine from /proc/stat ((0, 0) where unavailable)."""
+    try:
+        with open("/proc/stat") as f:
+            v = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return (v[7] if len(v) > 7 else 0), sum(v)
+
+
+def _steal_fraction(t0: tuple, t1: tuple) -> float | None:
+    """Share of the machine's CPU time stolen by the hypervisor between two ``_steal_ticks``."""
+    return (t1[0] - t0[0]) / (t1[1] - t0[1]) if t1[1] > t0[1] else None
+
+
+def lm_step_times(pair_result) -> dict:
+    """The parts of one LM iteration of the linked graph at its solution, best of 5 (CPU seconds).
+
+    Uses the graph the solve ran on (internal: ``TwoViewResult._state["linked"]``, the
+    ``LinkedGraph``): linearize = ``graph.linearize`` (all factor callbacks with Jacobians),
+    solve = ``GaussianFactorGraph.optimize`` (COLAMD + multifrontal elimination), error =
+    ``graph.error`` (callbacks without Jacobians; LM evaluates it for each trial step)."""
+    lg = pair_result._state["linked"]
+    graph, values = lg.graph(), lg.values()
+    lin = graph.linearize(values)
+    return {"linearize": _best(lambda: graph.linearize(values)), "solve": _best(lin.optimize),
+            "error": _best(lambda: graph.error(values))}
+
+
+def _fit(rows: list, key: str = "time_s") -> dict:
+    """Slope of log(min key) vs log(pairs) and a straight-line fit; key "time_s" (wall) or "cpu_s".
+
+    The minimum over the repetitions is the time least disturbed by other load on the machine."""
+    rows = [r for r in rows if key in r]
     n = np.array([r["pairs"] for r in rows], float)
-    t = np.array([r["time_s"]["median"] for r in rows])
+    t = np.array([r[key]["min"] for r in rows])
     if len(n) < 2:
         return {}
     b, a = np.polyfit(n, t, 1)
@@ -383,30 +453,93 @@ def _fit(rows: list) -> dict:
             "ms_per_pair_linear_fit": float(1e3 * b), "intercept_s": float(a)}
 
 
+def linked_iteration_cost(rows: list) -> list:
+    """Per (sequence, V): CPU ms per LM iteration per pair of the linked solve, estimated as
+    (linked - per_pair) CPU time (minima) / (LM iterations x pairs) (optimize runs the per-pair
+    estimates first)."""
+    out = []
+    for r in rows:
+        if r["mode"] != "linked" or "cpu_s" not in r:
+            continue
+        base = [q for q in rows if q["mode"] == "per_pair" and q["kind"] == r["kind"] and q["views"] == r["views"]]
+        if not base or "cpu_s" not in base[0]:
+            continue
+        extra = r["cpu_s"]["min"] - base[0]["cpu_s"]["min"]
+        out.append({"kind": r["kind"], "views": r["views"], "pairs": r["pairs"], "links": r["links"]["homography"],
+                    "iterations": r["iterations"], "linked_extra_cpu_s": extra,
+                    "ms_per_iteration_per_pair": 1e3 * extra / max(r["iterations"], 1) / r["pairs"]})
+    return out
+
+
+def _merge_rounds(first: dict, later: list) -> dict:
+    """One row from the rounds of a (sequence, V, mode): memory from the first round, all timings
+    pooled, the LM-step parts and the covariance query at their minimum."""
+    row = dict(first)
+    rounds = [first] + later
+    row["time_s"] = _stats([t for r in rounds for t in r["times_raw"]])
+    row["cpu_s"] = _stats([t for r in rounds for t in r["cpu_raw"]])
+    row["rounds"] = len(rounds)
+    row["steal_fraction"] = [r.get("steal_fraction") for r in rounds]
+    if "lm_step_s" in first:
+        row["lm_step_s"] = {k: min(r["lm_step_s"][k] for r in rounds) for k in first["lm_step_s"]}
+        row["covariance_query_s"] = min(r["covariance_query_s"] for r in rounds)
+    return row
+
+
 def bench_scaling(cfg: Config, seed: int) -> dict:
-    """Every (sequence, V, mode), each in a subprocess unless ``cfg.subprocess`` is False."""
-    rows = []
-    jobs = [("all_pairs", V) for V in cfg.all_pairs_views] + [("chain3", V) for V in cfg.chain_views]
-    for kind, V in jobs:
-        for mode in MODES:
+    """Every (sequence, V, mode), each in a subprocess unless ``cfg.subprocess`` is False.
+
+    ``cfg.rounds`` rounds over all configurations (so that a burst of other load on the machine
+    hits a few timings of many configurations rather than all of one); memory and tracemalloc in
+    the first round only."""
+    jobs = [(kind, V, mode) for kind, views in (("all_pairs", cfg.all_pairs_views), ("chain3", cfg.chain_views))
+            for V in views for mode in MODES]
+    first, later = {}, {job: [] for job in jobs}
+    for rnd in range(cfg.rounds):
+        for kind, V, mode in jobs:
+            traced = cfg.tracemalloc and rnd == 0
             if cfg.subprocess:
                 cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, str(V), mode,
                        "--chain-total", str(cfg.chain_total), "--reps", str(cfg.reps), "--budget", str(cfg.budget_s),
-                       "--seed", str(seed)] + ([] if cfg.tracemalloc else ["--no-tracemalloc"])
+                       "--seed", str(seed)] + ([] if traced else ["--no-tracemalloc"])
                 env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
                 proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
                 if proc.returncode != 0:
                     raise RuntimeError(f"worker {kind} V={V} {mode} failed:\n{proc.stderr[-3000:]}")
                 row = json.loads(proc.stdout.strip().splitlines()[-1])
             else:
-                row = scaling_worker(kind, V, mode, cfg.chain_total, cfg.reps, cfg.budget_s, cfg.tracemalloc, seed)
-            rows.append(row)
+                row = scaling_worker(kind, V, mode, cfg.chain_total, cfg.reps, cfg.budget_s, traced, seed)
+            if rnd == 0:
+                first[kind, V, mode] = row
+            else:
+                later[kind, V, mode].append(row)
             pr = row["peak_rss_delta_mib"]
-            print(f"  {kind} V={V} ({row['pairs']} pairs) {mode}: {row['time_s']['median']:.3f} s, "
-                  f"peak RSS +{'n/a' if pr is None else f'{pr:.1f}'} MiB, iterations {row['iterations']}", flush=True)
-    fits = {kind: {mode: _fit([r for r in rows if r["kind"] == kind and r["mode"] == mode]) for mode in MODES}
-            for kind in ("all_pairs", "chain3")}
-    return {"rows": rows, "fits": fits}
+            print(f"  round {rnd}: {kind} V={V} ({row['pairs']} pairs) {mode}: {row['time_s']['min']:.3f} s "
+                  f"(CPU {row['cpu_s']['min']:.3f} s), peak RSS +{'n/a' if pr is None else f'{pr:.1f}'} MiB, "
+                  f"iterations {row['iterations']}, load {os.getloadavg()[0]:.2f}", flush=True)
+    rows = [_merge_rounds(first[job], later[job]) for job in jobs]
+    return {"rows": rows, **scaling_fits(rows)}
+
+
+def scaling_fits(rows: list) -> dict:
+    sel = {(kind, mode): [r for r in rows if r["kind"] == kind and r["mode"] == mode]
+           for kind in ("all_pairs", "chain3") for mode in MODES}
+    return {"fits": {kind: {mode: _fit(sel[kind, mode]) for mode in MODES} for kind in ("all_pairs", "chain3")},
+            "fits_cpu": {kind: {mode: _fit(sel[kind, mode], "cpu_s") for mode in MODES}
+                         for kind in ("all_pairs", "chain3")},
+            "linked_iteration_cost": linked_iteration_cost(rows), "lm_step_fits": lm_step_fits(rows)}
+
+
+def lm_step_fits(rows: list) -> dict:
+    """Per sequence: log-log slope vs pairs of each part of one linked LM iteration."""
+    out = {}
+    for kind in ("all_pairs", "chain3"):
+        sel = [r for r in rows if r["kind"] == kind and r["mode"] == "linked" and "lm_step_s" in r]
+        if len(sel) >= 2:
+            n = np.log([r["pairs"] for r in sel])
+            out[kind] = {part: float(np.polyfit(n, np.log([r["lm_step_s"][part] for r in sel]), 1)[0])
+                         for part in ("linearize", "solve", "error")}
+    return out
 
 
 def plot_scaling(scaling: dict, path: Path) -> None:
@@ -425,8 +558,8 @@ def plot_scaling(scaling: dict, path: Path) -> None:
             if not rows:
                 continue
             n = np.array([r["pairs"] for r in rows], float)
-            t = np.array([r["time_s"]["median"] for r in rows])
-            fit = scaling["fits"][kind][mode]
+            t = np.array([r.get("cpu_s", r["time_s"])["min"] for r in rows])
+            fit = scaling.get("fits_cpu", scaling["fits"])[kind][mode]
             lab = f"{names[kind]}, {mode}" + (f" (slope {fit['slope_log_time_vs_log_pairs']:.2f})" if fit else "")
             axes[0].loglog(n, t, styles[mode], color=colors[kind], label=lab)
             axes[1].plot(n, 1e3 * t / n, styles[mode], color=colors[kind], label=f"{names[kind]}, {mode}")
@@ -435,14 +568,15 @@ def plot_scaling(scaling: dict, path: Path) -> None:
                 axes[2].plot(n, mem, styles[mode], color=colors[kind], label=f"{names[kind]}, {mode}: peak RSS")
             tm = [(r["pairs"], r["tracemalloc_peak_mib"]) for r in rows if r["tracemalloc_peak_mib"] is not None]
             if tm and mode == "linked":
-                axes[2].plot(*zip(*tm), "x-.", color=colors[kind], alpha=0.6, label=f"{names[kind]}, linked: tracemalloc")
+                axes[2].plot(*zip(*tm), "x-.", color=colors[kind], alpha=0.6,
+                             label=f"{names[kind]}, linked: tracemalloc")
     rows = [r for r in scaling["rows"] if r["mode"] == "per_pair"]
     if rows:
         n = np.array(sorted({r["pairs"] for r in rows}), float)
-        ref = np.median([r["time_s"]["median"] / r["pairs"] for r in rows])
+        ref = np.median([r.get("cpu_s", r["time_s"])["min"] / r["pairs"] for r in rows])
         axes[0].loglog(n, ref * n, color="gray", lw=0.8, label="slope 1 (linear)")
-    axes[0].set_ylabel("time [s]")
-    axes[1].set_ylabel("time per pair [ms]")
+    axes[0].set_ylabel("CPU time [s] (minimum over the runs)")
+    axes[1].set_ylabel("CPU time per pair [ms]")
     axes[2].set_ylabel("peak memory increase [MiB]")
     for a in axes:
         a.set_xlabel("number of pairs")
@@ -479,24 +613,51 @@ def _max_diff(a: list, b: list) -> dict:
     return {"F": dF, "H": dH, "e2": de, "final_cost_rel": dc, "iterations_differ": int(di)}
 
 
+def _run_many(jobs: list, workers: int | None):
+    """(results, wall s, CPU s of this process and of the pool's worker processes, steal fraction)."""
+    st0 = _steal_ticks()
+    t0, c0 = time.perf_counter(), time.process_time()
+    ch0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if workers is None:
+        results = fhgraph.estimate_many(jobs, progress=False)
+    else:
+        with cf.ProcessPoolExecutor(max_workers=workers) as ex:  # start-up and shut-down timed
+            results = fhgraph.estimate_many(jobs, executor=ex, progress=False)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    ch1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the workers have been joined: their CPU time counts
+    cpu += (ch1.ru_utime + ch1.ru_stime) - (ch0.ru_utime + ch0.ru_stime)
+    return results, wall, cpu, _steal_fraction(st0, _steal_ticks())
+
+
 def bench_many(cfg: Config, seed: int) -> dict:
+    """estimate_many serially and on process pools, ``cfg.many_reps`` rounds in rotating order."""
     jobs = many_jobs(cfg.many, seed)
+    executors = [None] + list(cfg.pool_sizes)
+    name = {w: "None (serial)" if w is None else f"ProcessPoolExecutor({w})" for w in executors}
+    walls, cpus, steals = ({w: [] for w in executors} for _ in range(3))
+    results = {}
+    for rep in range(cfg.many_reps):
+        order = executors[rep % len(executors):] + executors[:rep % len(executors)]
+        for w in order:
+            res, wall, cpu, steal = _run_many(jobs, w)
+            walls[w].append(wall)
+            cpus[w].append(cpu)
+            steals[w].append(steal)
+            results.setdefault(w, res)
     rows = []
-    t0 = time.perf_counter()
-    serial = fhgraph.estimate_many(jobs, progress=False)
-    rows.append({"executor": "None (serial)", "wall_s": time.perf_counter() - t0})
-    for w in cfg.pool_sizes:
-        t0 = time.perf_counter()
-        with cf.ProcessPoolExecutor(max_workers=w) as ex:
-            pooled = fhgraph.estimate_many(jobs, executor=ex, progress=False)
-        wall = time.perf_counter() - t0
-        diff = _max_diff(serial, pooled)
-        agree = max(diff["F"], diff["H"], diff["e2"], diff["final_cost_rel"]) <= 1e-12 and diff["iterations_differ"] == 0
-        rows.append({"executor": f"ProcessPoolExecutor({w})", "wall_s": wall, "max_diff": diff, "agree_1e-12": agree})
+    for w in executors:
+        row = {"executor": name[w], "wall_s": float(np.median(walls[w])), "wall_s_all": walls[w],
+               "cpu_s": float(np.median(cpus[w])), "steal_fraction": steals[w]}
+        if w is not None:
+            diff = _max_diff(results[None], results[w])
+            row["max_diff"] = diff
+            row["agree_1e-12"] = bool(max(diff["F"], diff["H"], diff["e2"], diff["final_cost_rel"]) <= 1e-12
+                                      and diff["iterations_differ"] == 0)
+        rows.append(row)
     for r in rows:
         r["ms_per_pair"] = 1e3 * r["wall_s"] / len(jobs)
         r["speedup_vs_serial"] = rows[0]["wall_s"] / r["wall_s"]
-    return {"pairs": len(jobs), "planes": "1 + t % 3", "rows": rows,
+    return {"pairs": len(jobs), "planes": "1 + t % 3", "reps": cfg.many_reps, "rows": rows,
             "all_agree": all(r.get("agree_1e-12", True) for r in rows),
             "start_method": __import__("multiprocessing").get_start_method()}
 
@@ -587,7 +748,9 @@ def markdown(res: dict) -> str:
          f"{', '.join(f'{x:.2f}' for x in m['loadavg_at_start'])}), Python {m['python']}, numpy {m['numpy']}, "
          f"gtsam {m['gtsam']}, fhgraph {m['fhgraph']}, OPENBLAS_NUM_THREADS={m['OPENBLAS_NUM_THREADS']}. "
          "The machine is shared with other work: single timings are noisy. Produced by "
-         "`benchmarks/bench_viewgraph.py` (its docstring describes every measurement).", ""]
+         "`benchmarks/bench_viewgraph.py` (its docstring describes every measurement)."
+         + "".join(f" Part {k} re-measured {v['date']} (load average {v['loadavg_at_start'][0]:.2f})."
+                   for k, v in m.get("remeasured", {}).items()), ""]
     c = res.get("calibration")
     if c:
         s = c["scene"]
@@ -599,18 +762,21 @@ def markdown(res: dict) -> str:
               f"{c['probe_points']} noise-free points each. trace ratio = trace E[e e^T] / trace mean(predicted "
               "covariance_transfer), e = H_k x - x_true (1 = honest, > 1 = overconfident); NEES = mean e^T C^-1 e "
               f"(2 = honest; 95 % band of one point {lo:.2f}-{hi:.2f}).", "",
-              "| variant | link_sigma px | links | trace ratio (mean) | trace ratio (median) | trace ratio, sample cov | NEES (mean) | "
+              "| variant | link_sigma px | links | trace ratio (mean) | trace ratio (median) | "
+              "trace ratio, sample cov | NEES (mean) | "
               "NEES range over points | eq. 17 H err px | eq. 18 F err px | LM iterations | time per draw s | "
               "failed / not converged |",
               "|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for name, v in c["variants"].items():
             links = v["links"]["homography"] if v["links"] else 0
             ls = v["options"].get("link_sigma", 1.0) if v["options"].get("link") else None
-            L.append(f"| {name} | {_f(ls, 'g')} | {links} | {_f(v['trace_ratio_mean'])} | {_f(v['trace_ratio_median'])} | "
+            L.append(f"| {name} | {_f(ls, 'g')} | {links} | {_f(v['trace_ratio_mean'])} | "
+                     f"{_f(v['trace_ratio_median'])} | "
                      f"{_f(v['trace_ratio_sample_mean'])} | {_f(v['nees_mean'])} | {_f(v['nees_min_point'], '.2f')}-"
                      f"{_f(v['nees_max_point'], '.2f')} | {_f(v['H_err_px_mean'], '.4f')} | "
                      f"{_f(v['F_err_px_mean'], '.4f')} | {_f(v['iterations_mean'], '.2f')} | "
-                     f"{_f(v['time_s']['median'] if v['time_s'] else None)} | {v['n_failures']} / {v['not_converged']} |")
+                     f"{_f(v['time_s']['median'] if v['time_s'] else None)} | "
+                     f"{v['n_failures']} / {v['not_converged']} |")
         L += ["", "Per probe (trace ratio / NEES / predicted trace px^2 / empirical MSE trace px^2):", "",
               "| pair | plane | " + " | ".join(VARIANTS) + " |", "|:---|---:|" + "---:|" * len(VARIANTS)]
         first = next(iter(c["variants"].values()))["per_probe"]
@@ -636,14 +802,6 @@ def markdown(res: dict) -> str:
                   f"the transfer variance (NEES / 2 = {vd['none_overconfidence_nees']:.2f}). The link_sigma rows "
                   "show how the accuracy (eq. 17) and the calibration change with tighter composition links "
                   "(default link_sigma = sigma = 1 px).", ""]
-    pf = res.get("profile")
-    if pf:
-        L += [f"## Profile of one linked optimize: {pf['what']} (cProfile, {pf['total_s']:.1f} s under the "
-              "profiler)", "", "cProfile inflates the Python parts relative to the C++ ones.", "",
-              "| function | calls | cumulative s | own s | % of optimize |", "|:---|---:|---:|---:|---:|"]
-        for ph in pf["phases"]:
-            L.append(f"| {ph['phase']} | {ph['calls']} | {ph['cum_s']:.2f} | {ph['own_s']:.2f} | {ph['percent']:.1f} |")
-        L.append("")
     sc = res.get("scaling")
     if sc:
         L += ["## 2. Time and memory vs the number of pairs", "",
@@ -652,41 +810,100 @@ def markdown(res: dict) -> str:
               "`optimize(links=('homography',))`, unlinked = `optimize(link=False)`, per_pair = `fhgraph.estimate` "
               "per pair. Peak RSS = VmHWM - VmRSS before the first call; tracemalloc = Python/numpy allocations "
               "only ('-' = not measured). useful its = LM iterations until the cost is within 1e-8 (relative) of "
-              "its final value. cov query = one `covariance_transfer` call on the linked result.", "",
-              "| sequence | V | pairs | mode | median s | ms per pair | x per_pair | LM its (useful) | links | "
-              "peak RSS MiB | tracemalloc MiB | cov query s | H err px | F err px |",
-              "|:---|---:|---:|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-        base = {(r["kind"], r["views"]): r["time_s"]["median"] for r in sc["rows"] if r["mode"] == "per_pair"}
+              "its final value. cov query = one `covariance_transfer` call on the linked result.", ""]
+        steal = [f for r in sc["rows"] for f in (r.get("steal_fraction") or []) if f is not None]
+        if steal:
+            L += [f"This virtual machine loses CPU time to its hypervisor and other tenants (steal "
+                  f"{100 * min(steal):.0f}-{100 * max(steal):.0f} % of the machine's CPU time during the runs), "
+                  "so wall times can be twice "
+                  "the CPU times; the CPU times (`time.process_time`, minimum over the runs) are the ones to "
+                  "compare, and the fits and the plot use them.", ""]
+        L += [
+              "| sequence | V | pairs | mode | wall s median / min | CPU s min | CPU ms per pair | "
+              "x per_pair (CPU) | "
+              "LM its (useful) | links | peak RSS MiB | tracemalloc MiB | cov query s | H err px | F err px |",
+              "|:---|---:|---:|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        base = {(r["kind"], r["views"]): r.get("cpu_s", r["time_s"])["min"] for r in sc["rows"]
+                if r["mode"] == "per_pair"}
         for r in sc["rows"]:
-            t = r["time_s"]["median"]
+            t = r.get("cpu_s", r["time_s"])["min"]
             its = str(r["iterations"]) + (f" ({r['useful_iterations']})" if "useful_iterations" in r else "")
             links = r.get("links", {}).get("homography", "-") if r["mode"] != "per_pair" else "-"
             b = base.get((r["kind"], r["views"]))
-            L.append(f"| {r['kind']} | {r['views']} | {r['pairs']} | {r['mode']} | {t:.3f} | "
+            cpu = r.get("cpu_s", {}).get("min")
+            L.append(f"| {r['kind']} | {r['views']} | {r['pairs']} | {r['mode']} | {r['time_s']['median']:.3f} / "
+                     f"{r['time_s']['min']:.3f} | {_f(cpu)} | "
                      f"{1e3 * t / r['pairs']:.1f} | {_f(t / b if b else None, '.2f')} | {its} | {links} | "
                      f"{_f(r['peak_rss_delta_mib'], '.1f')} | {_f(r['tracemalloc_peak_mib'], '.1f')} | "
                      f"{_f(r.get('covariance_query_s'))} | {r['H_err_px_mean']:.3f} | {r['F_err_px_mean']:.3f} |")
-        L += ["", "Fits over V (time = median s): slope of log(time) vs log(pairs), and ms per extra pair of a "
-                  "straight-line fit:", "", "| sequence | mode | log-log slope | ms per pair (linear fit) | intercept s |",
-              "|:---|:---|---:|---:|---:|"]
+        L += ["", "Fits over V (minimum times): slope of log(time) vs log(pairs), and ms per extra pair of a "
+                  "straight-line fit, for the wall time and the CPU time of the process (less disturbed by other "
+                  "load on the machine):", "",
+              "| sequence | mode | log-log slope (wall) | ms per pair (wall, linear fit) | log-log slope (CPU) | "
+              "ms per pair (CPU, linear fit) |", "|:---|:---|---:|---:|---:|---:|"]
         for kind, fits in sc["fits"].items():
             for mode, f in fits.items():
+                fc = sc.get("fits_cpu", {}).get(kind, {}).get(mode) or {}
                 if f:
                     L.append(f"| {kind} | {mode} | {f['slope_log_time_vs_log_pairs']:.2f} | "
-                             f"{f['ms_per_pair_linear_fit']:.1f} | {f['intercept_s']:.2f} |")
+                             f"{f['ms_per_pair_linear_fit']:.1f} | "
+                             f"{_f(fc.get('slope_log_time_vs_log_pairs'), '.2f')} | "
+                             f"{_f(fc.get('ms_per_pair_linear_fit'), '.1f')} |")
+        ic = sc.get("linked_iteration_cost")
+        if ic:
+            L += ["", "Cost of the linked LM itself: (linked - per_pair) CPU time / (LM iterations x pairs), i.e. CPU "
+                      "ms per LM iteration and pair (a constant means linear cost per iteration):", "",
+                  "| sequence | V | pairs | links | LM its | linked extra CPU s | ms per iteration per pair |",
+                  "|:---|---:|---:|---:|---:|---:|---:|"]
+            for q in ic:
+                L.append(f"| {q['kind']} | {q['views']} | {q['pairs']} | {q['links']} | {q['iterations']} | "
+                         f"{q['linked_extra_cpu_s']:.2f} | {q['ms_per_iteration_per_pair']:.2f} |")
+        steps = [r for r in sc["rows"] if "lm_step_s" in r]
+        if steps:
+            L += ["", "The parts of one LM iteration of the linked graph, measured directly at the solution "
+                      "(best of 5; "
+                      "linearize = all factors with Jacobians, solve = COLAMD + multifrontal elimination of the "
+                      "linearized graph, error = all factors without Jacobians), ms per pair:", "",
+                  "| sequence | V | pairs | links | linearize ms | solve ms | error ms | linearize ms/pair | "
+                  "solve ms/pair | error ms/pair |", "|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            for r in steps:
+                q = r["lm_step_s"]
+                L.append(f"| {r['kind']} | {r['views']} | {r['pairs']} | {r['links']['homography']} | "
+                         f"{1e3 * q['linearize']:.1f} | {1e3 * q['solve']:.1f} | {1e3 * q['error']:.1f} | "
+                         f"{1e3 * q['linearize'] / r['pairs']:.2f} | {1e3 * q['solve'] / r['pairs']:.3f} | "
+                         f"{1e3 * q['error'] / r['pairs']:.2f} |")
+            for kind, f in sc.get("lm_step_fits", {}).items():
+                L.append("")
+                L.append(f"Log-log slopes vs pairs, {kind}: linearize {f['linearize']:.2f}, solve {f['solve']:.2f}, "
+                         f"error {f['error']:.2f}.")
         L += ["", "![scaling](viewgraph_scaling.png)", ""]
     mn = res.get("many")
     if mn:
         L += [f"## 3. estimate_many over {mn['pairs']} independent pairs (1-3 planes, start method "
-              f"{mn['start_method']})", "",
-              "| executor | wall s | ms per pair | speed-up vs serial | max diff F / H / e2 / rel. cost | "
-              "iterations differ | agree to 1e-12 |", "|:---|---:|---:|---:|:---|---:|:---|"]
+              f"{mn['start_method']}, {mn.get('reps', 1)} round(s) in rotating order, medians)", "",
+              "Wall time includes the pool's start-up and shut-down; CPU s = this process plus the pool's worker "
+              "processes; steal = share of the machine's CPU time taken by the hypervisor during the run (a "
+              "2-CPU machine with steal s offers about 2 (1 - s) CPUs).", "",
+              "| executor | wall s | CPU s | ms per pair | speed-up vs serial | steal % | "
+              "max diff F / H / e2 / rel. cost | iterations differ | agree to 1e-12 |",
+              "|:---|---:|---:|---:|---:|---:|:---|---:|:---|"]
         for r in mn["rows"]:
             d = r.get("max_diff")
             dd = "-" if d is None else f"{d['F']:.1e} / {d['H']:.1e} / {d['e2']:.1e} / {d['final_cost_rel']:.1e}"
-            L.append(f"| {r['executor']} | {r['wall_s']:.2f} | {r['ms_per_pair']:.2f} | {r['speedup_vs_serial']:.2f} | "
-                     f"{dd} | {'-' if d is None else d['iterations_differ']} | "
+            st = [x for x in r.get("steal_fraction") or [] if x is not None]
+            steal = f"{100 * np.median(st):.0f}" if st else "-"
+            L.append(f"| {r['executor']} | {r['wall_s']:.2f} | {_f(r.get('cpu_s'), '.2f')} | {r['ms_per_pair']:.2f} | "
+                     f"{r['speedup_vs_serial']:.2f} | {steal} | {dd} | "
+                     f"{'-' if d is None else d['iterations_differ']} | "
                      f"{'reference' if d is None else ('yes' if r['agree_1e-12'] else '**NO**')} |")
+        L.append("")
+    pf = res.get("profile")
+    if pf:
+        L += [f"## Profile of one linked optimize: {pf['what']} (cProfile, {pf['total_s']:.1f} s under the "
+              "profiler)", "", "cProfile inflates the Python parts relative to the C++ ones.", "",
+              "| function | calls | cumulative s | own s | % of optimize |", "|:---|---:|---:|---:|---:|"]
+        for ph in pf["phases"]:
+            L.append(f"| {ph['phase']} | {ph['calls']} | {ph['cum_s']:.2f} | {ph['own_s']:.2f} | {ph['percent']:.1f} |")
         L.append("")
     return "\n".join(L)
 
@@ -721,10 +938,11 @@ def main(argv=None) -> dict:
     if args.render is not None:
         res = json.loads(args.render.read_text())
         if "scaling" in res:
+            res["scaling"].update(scaling_fits(res["scaling"]["rows"]))
             plot_scaling(res["scaling"], args.render.parent / "viewgraph_scaling.png")
         if "calibration" in res:
             res["calibration"]["verdict"] = calibration_verdict(res["calibration"])
-            args.render.write_text(json.dumps(res, indent=1, default=str))
+        args.render.write_text(json.dumps(res, indent=1, default=str))
         (args.render.parent / "viewgraph.md").write_text(markdown(res))
         return res
     if args.quick and args.smoke:
@@ -738,6 +956,14 @@ def main(argv=None) -> dict:
                            else Path(tempfile.gettempdir()) / f"fhgraph_bench_viewgraph_{run}")
     parts = set(args.only or ("calibration", "scaling", "many", "profile"))
     res = {"meta": meta(run), "config": asdict(cfg)}
+    old = out_dir / "viewgraph.json"
+    if args.only and old.exists():  # re-measure some parts, keep the others of the same kind of run
+        prev = json.loads(old.read_text())
+        if prev.get("meta", {}).get("run") == run:
+            res = {**prev, "config": asdict(cfg)}
+            stamp = {"date": meta(run)["date"], "loadavg_at_start": os.getloadavg()}
+            res["meta"] = {**prev["meta"],
+                           "remeasured": {**prev["meta"].get("remeasured", {}), **{p: stamp for p in parts}}}
     t_all = time.perf_counter()
     if "calibration" in parts:
         print(f"calibration Monte Carlo ({cfg.draws} draws) ...", flush=True)
@@ -753,7 +979,7 @@ def main(argv=None) -> dict:
     if "profile" in parts and cfg.profile:
         print("profile ...", flush=True)
         res["profile"] = profile_linked(cfg, args.seed)
-    res["meta"]["wall_s"] = time.perf_counter() - t_all
+    res["meta"]["wall_s" if not args.only else "wall_s_last_partial"] = time.perf_counter() - t_all
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "viewgraph.json").write_text(json.dumps(res, indent=1, default=str))
     if "scaling" in res:
@@ -761,7 +987,7 @@ def main(argv=None) -> dict:
     md = markdown(res)
     (out_dir / "viewgraph.md").write_text(md)
     print(md)
-    print(f"results in {out_dir} ({res['meta']['wall_s']:.1f} s)")
+    print(f"results in {out_dir} ({time.perf_counter() - t_all:.1f} s)")
     return res
 
 
