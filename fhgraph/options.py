@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 from dataclasses import dataclass
 
 __all__ = ["SolverOptions", "as_options"]
@@ -33,15 +35,21 @@ class SolverOptions:
     diagonal_damping: bool = False
 
     def __post_init__(self):
-        if not isinstance(self.max_iterations, int) or isinstance(self.max_iterations, bool) or self.max_iterations < 1:
-            raise ValueError(f"max_iterations: expected a positive integer, got {self.max_iterations!r}")
+        m = self.max_iterations
+        if isinstance(m, bool) or not isinstance(m, numbers.Integral) or not 1 <= m < 2**31:
+            raise ValueError(f"max_iterations: expected an integer in 1 .. 2**31 - 1, got {m!r}")
+        object.__setattr__(self, "max_iterations", int(m))
         for name in ("relative_tolerance", "absolute_tolerance", "error_tolerance", "lambda_initial",
                      "lambda_lower_bound", "lambda_upper_bound"):
             val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not val >= 0:
-                raise ValueError(f"{name}: expected a non-negative number, got {val!r}")
-        if not isinstance(self.lambda_factor, (int, float)) or not self.lambda_factor > 1:
-            raise ValueError(f"lambda_factor: expected a number > 1, got {self.lambda_factor!r}")
+            if isinstance(val, bool) or not isinstance(val, numbers.Real) or not val >= 0 or \
+                    (name != "lambda_upper_bound" and not math.isfinite(val)):
+                raise ValueError(f"{name}: expected a finite non-negative number, got {val!r}")
+        lf = self.lambda_factor
+        if isinstance(lf, bool) or not isinstance(lf, numbers.Real) or not (lf > 1 and math.isfinite(lf)):
+            raise ValueError(f"lambda_factor: expected a finite number > 1, got {lf!r}")
+        if not isinstance(self.diagonal_damping, bool):
+            raise TypeError(f"diagonal_damping: expected True or False, got {self.diagonal_damping!r}")
 
 
 def as_options(options, cls=SolverOptions):

@@ -308,3 +308,13 @@ def test_estimate_homography_misuse():
     x = np.column_stack([np.arange(6.0), 2 * np.arange(6.0)])
     with pytest.raises(fhgraph.DegenerateError, match="collinear in view 1"):
         fhgraph.estimate_homography(x, x + [[0, 0], [1, 0], [0, 1], [2, 2], [1, 3], [0, 0]])
+
+
+def test_solver_options_validation():
+    assert fhgraph.SolverOptions(max_iterations=np.int64(5)).max_iterations == 5
+    with pytest.raises(ValueError, match="max_iterations: expected an integer in 1 .. 2\\*\\*31 - 1"):
+        fhgraph.SolverOptions(max_iterations=2**31)
+    with pytest.raises(ValueError, match="lambda_initial: expected a finite non-negative number"):
+        fhgraph.SolverOptions(lambda_initial=float("inf"))
+    with pytest.raises(TypeError, match="diagonal_damping: expected True or False"):
+        fhgraph.SolverOptions(diagonal_damping="yes")
