@@ -48,10 +48,18 @@ def lm_params(options: SolverOptions) -> gtsam.LevenbergMarquardtParams:
 def solve(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, options: SolverOptions) -> SolveOutput:
     """Optimize ``graph`` from ``initial`` with ``gtsam.LevenbergMarquardtOptimizer``."""
     params = lm_params(options)
-    history = [graph.error(initial)]
-    params.iterationHook = lambda it, before, after: history.append(after)
+    history = []
+
+    def hook(it, before, after):  # GTSAM reports the error before the first iteration too
+        if not history:
+            history.append(before)
+        history.append(after)
+
+    params.iterationHook = hook
     opt = gtsam.LevenbergMarquardtOptimizer(graph, initial, params)
     values = opt.optimize()
+    if not history:
+        history.append(graph.error(initial))
     its = opt.iterations()
     converged = True
     if its >= options.max_iterations and len(history) >= 2:
