@@ -6,7 +6,8 @@ import numbers
 
 import numpy as np
 
-__all__ = ["as_rng", "check_points", "check_pair", "check_labels", "check_sigma", "check_choice"]
+__all__ = ["as_rng", "check_points", "check_pair", "check_labels", "check_sigma", "check_choice", "check_int",
+           "check_matrix3"]
 
 
 def as_rng(rng) -> np.random.Generator:
@@ -96,6 +97,15 @@ def check_sigma(sigma, name: str = "sigma", allow_estimate: bool = False):
     if not np.isfinite(s) or s <= 0:
         raise ValueError(f"{name}: expected a positive finite number of pixels, got {sigma!r}")
     return s
+
+
+def check_int(value, name: str, minimum: int) -> int:
+    """An integer (numpy integers accepted, bools not) >= minimum."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name}: expected an int, got {type(value).__name__}")
+    if value < minimum:
+        raise ValueError(f"{name}: expected an int >= {minimum}, got {value}")
+    return int(value)
 
 
 def check_choice(value, name: str, choices: tuple[str, ...]) -> str:

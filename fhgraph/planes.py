@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import check_int as _check_int
 from . import _checks as chk
 from .geometry import (
     common_scale_transforms,
@@ -497,14 +498,6 @@ def _renumber(found: np.ndarray, sizes: list[int]) -> np.ndarray:
     on = found >= 0
     labels[on] = rank[found[on]]
     return labels
-
-
-def _check_int(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name}: expected an int, got {type(value).__name__}")
-    if value < minimum:
-        raise ValueError(f"{name}: expected an int >= {minimum}, got {value}")
-    return int(value)
 
 
 def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes: int | None = None,

@@ -17,6 +17,7 @@ import numbers
 
 import numpy as np
 
+from .._checks import check_int as _check_int
 from .._checks import as_rng
 from .._errors import DegenerateError
 
@@ -36,14 +37,6 @@ def _check_points(X, name: str = "X") -> np.ndarray:
     if not np.all(np.isfinite(X)):
         raise ValueError(f"{name}: contains non-finite values (NaN or inf)")
     return X
-
-
-def _check_int(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name}: expected an int, got {type(value).__name__}")
-    if value < minimum:
-        raise ValueError(f"{name}: expected an int >= {minimum}, got {value}")
-    return int(value)
 
 
 def _fit(X: np.ndarray) -> np.ndarray | None:
