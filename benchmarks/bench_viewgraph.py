@@ -1,6 +1,6 @@
 """Many view pairs in one graph (:class:`fhgraph.ViewGraph`): covariance calibration, scaling, batches.
 
-Three measurements; times are wall clock (``time.perf_counter``) in seconds or milliseconds, memory
+Three measurements (and a diagnostic, 2b); times are wall clock (``time.perf_counter``) in seconds or milliseconds, memory
 in MiB, image quantities in pixels; sigma = 1 px everywhere.
 
 1. **Calibration Monte Carlo.** One fixed noise-free sequence, ``simulate_sequence(4, 2,
@@ -48,6 +48,12 @@ in MiB, image quantities in pixels; sigma = 1 px everywhere.
    (linearize, linear solve, error; best of 5); and the time of one ``covariance_transfer`` query on
    the linked result (it builds ``gtsam.Marginals`` of the whole graph).
 
+2b. **GTSAM's optimizer with Python factors.** One Gauss-Newton iteration run by
+   ``gtsam.GaussNewtonOptimizer`` against the same step driven from Python (``graph.linearize``,
+   ``GaussianFactorGraph.optimize``, ``Values.retract``, ``graph.error``), CPU time: for M trivial
+   ``CustomFactor`` s (with a check whether the callbacks get the caller's ``Values`` object or a
+   copy) and for the linked chain3 graphs at their solution.
+
 3. **estimate_many.** ``--many`` independent pairs (``simulate(1 + t % 3, sigma=1, rng=(seed, t))``,
    20 points per plane and 20 off-plane) with executor None, ``ProcessPoolExecutor(1)`` and
    ``ProcessPoolExecutor(2)`` (pool start-up and shut-down inside the timed region), ``many_reps``
@@ -86,12 +92,14 @@ import tempfile
 import time
 import tracemalloc
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 # One BLAS thread: GTSAM runs single-threaded and the 2-CPU machine is shared; OpenBLAS threads make
 # numpy timings erratic. Set OPENBLAS_NUM_THREADS in the environment to override.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import gtsam  # noqa: E402
 import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -141,15 +149,17 @@ class Config:
     many_reps: int = 3  # rounds of estimate_many (executors in rotating order; medians reported)
     link_sigma_sweep: tuple = (0.1, 0.01)  # extra calibration variants with tighter composition links, px
     profile: bool = True  # cProfile of the linked 50-view chain
+    overhead_factors: tuple = (100, 400, 1600)  # trivial CustomFactors for the GTSAM-optimizer overhead test
+    overhead_chain_views: tuple = (10, 20, 30, 40, 50)  # linked chains for the same test
 
 
 FULL = Config()
 QUICK = Config(draws=30, all_pairs_views=(3, 5, 7), chain_views=(10, 20), chain_total=20, rounds=1, reps=1,
                budget_s=2.0, tracemalloc=False, many=150, many_reps=1, link_sigma_sweep=(),
-               profile=False)
+               profile=False, overhead_factors=(100, 400), overhead_chain_views=(10,))
 SMOKE = Config(draws=2, probe_pairs=((0, 1),), probe_points=3, all_pairs_views=(3,), chain_views=(5,), chain_total=5,
                rounds=1, reps=1, budget_s=0.5, subprocess=False, tracemalloc=False, many=8, many_reps=1,
-               link_sigma_sweep=(), profile=False)
+               link_sigma_sweep=(), profile=False, overhead_factors=(50, 100), overhead_chain_views=())
 
 
 def _stats(values) -> dict:
@@ -588,6 +598,88 @@ def plot_scaling(scaling: dict, path: Path) -> None:
     plt.close(fig)
 
 
+# -- 2b. overhead of GTSAM's nonlinear optimizers with Python factors ---------------------------
+def _trivial_error(k, seen, this, values, H):
+    seen.append(values is seen[0])  # seen[0]: the caller's Values object
+    if H is not None:
+        H[0] = np.eye(3)
+    return values.atVector(k) - 1.0
+
+
+def _gn_seconds(graph, values, iterations: int) -> float:
+    """CPU s of ``gtsam.GaussNewtonOptimizer`` run for exactly ``iterations`` iterations."""
+    p = gtsam.GaussNewtonParams()
+    p.setMaxIterations(iterations)
+    p.setRelativeErrorTol(0.0)
+    p.setAbsoluteErrorTol(0.0)
+    p.setErrorTol(0.0)
+    c0 = time.process_time()
+    gtsam.GaussNewtonOptimizer(graph, values, p).optimize()
+    return time.process_time() - c0
+
+
+def _gn_python_step(graph, values):
+    """One Gauss-Newton step driven from Python: linearize, solve, retract, error."""
+    delta = graph.linearize(values).optimize()
+    new = values.retract(delta)
+    graph.error(new)
+    return new
+
+
+def bench_gtsam_overhead(cfg: Config, seed: int) -> dict:
+    """Cost of one Gauss-Newton iteration run by GTSAM's optimizer vs the same step driven from Python.
+
+    (a) M trivial ``gtsam.CustomFactor`` s (one 3-vector each): ``graph.linearize`` vs one
+    ``GaussNewtonOptimizer`` iteration, and how many callbacks receive the caller's own ``Values``
+    object (all of them in ``graph.linearize(values)``; none inside the optimizer, whose callbacks
+    each get a fresh Python copy of all M variables). (b) The linked chain3 graphs at their solution: GTSAM's GN iteration,
+    ((3 iterations) - (1 iteration)) / 2, vs ``_gn_python_step``; best of 2 / 3, CPU seconds.
+    """
+    out = {"trivial": [], "linked": []}
+    noise = gtsam.noiseModel.Isotropic.Sigma(3, 1.0)
+    for M in cfg.overhead_factors:
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        seen = [values]
+        for k in range(M):
+            values.insert(k, np.zeros(3))
+            graph.add(gtsam.CustomFactor(noise, [k], partial(_trivial_error, k, seen)))
+        t_lin = _best(lambda: graph.linearize(values), 3)
+        del seen[1:]
+        graph.linearize(values)
+        own_lin, n_lin = sum(seen[1:]), len(seen) - 1
+        del seen[1:]
+        t_gn = min(_gn_seconds(graph, values, 1) for _ in range(2))
+        own_gn, n_gn = sum(seen[1:]), len(seen) - 1
+        del seen[1:]
+        out["trivial"].append({"factors": M, "linearize_s": t_lin, "gn_iteration_s": t_gn,
+                               "callbacks_in_linearize": n_lin, "own_values_in_linearize": int(own_lin),
+                               "callbacks_in_gn": n_gn, "own_values_in_gn": int(own_gn)})
+        print(f"  {M} trivial factors: linearize {1e3 * t_lin:.1f} ms, GTSAM GN iteration {1e3 * t_gn:.1f} ms",
+              flush=True)
+    for V in cfg.overhead_chain_views:
+        sq, pairs = sequence("chain3", V, cfg.chain_total, seed)
+        res = build_graph(sq, pairs).optimize(links=("homography",))
+        lg = res.pairs[pairs[0]]._state["linked"]  # internal: the LinkedGraph the solve ran on
+        graph, values = lg.graph(), lg.values()
+        t1 = min(_gn_seconds(graph, values, 1) for _ in range(2))
+        t3 = min(_gn_seconds(graph, values, 3) for _ in range(2))
+        t_py = _best(lambda: _gn_python_step(graph, values), 3)
+        out["linked"].append({"views": V, "pairs": len(pairs), "variables": int(values.size()),
+                              "factors": int(graph.size()), "gtsam_gn_iteration_s": (t3 - t1) / 2,
+                              "python_gn_step_s": t_py})
+        print(f"  chain3 V={V}: GTSAM GN iteration {1e3 * (t3 - t1) / 2:.0f} ms, Python-driven step "
+              f"{1e3 * t_py:.0f} ms", flush=True)
+    for key, x, y in (("trivial", "factors", "gn_iteration_s"), ("linked", "pairs", "gtsam_gn_iteration_s")):
+        rows = out[key]
+        if len(rows) >= 2:
+            out[f"slope_{key}"] = float(np.polyfit(np.log([r[x] for r in rows]), np.log([r[y] for r in rows]), 1)[0])
+    if len(out["linked"]) >= 2:
+        rows = out["linked"]
+        out["slope_linked_python"] = float(np.polyfit(np.log([r["pairs"] for r in rows]),
+                                                      np.log([r["python_gn_step_s"] for r in rows]), 1)[0])
+    return out
+
+
 # -- 3. estimate_many ---------------------------------------------------------------------------
 def many_jobs(n: int, seed: int) -> list:
     """n (x1, x2, labels) jobs; a scene the joint estimate rejects as degenerate is redrawn."""
@@ -877,6 +969,36 @@ def markdown(res: dict) -> str:
                 L.append(f"Log-log slopes vs pairs, {kind}: linearize {f['linearize']:.2f}, solve {f['solve']:.2f}, "
                          f"error {f['error']:.2f}.")
         L += ["", "![scaling](viewgraph_scaling.png)", ""]
+    ov = res.get("overhead")
+    if ov:
+        L += ["## 2b. GTSAM's optimizer with Python factors: cost per iteration", "",
+              "One Gauss-Newton iteration run by `gtsam.GaussNewtonOptimizer` (LM behaves the same) against the "
+              "same work driven from Python, CPU time. Trivial graphs: M `gtsam.CustomFactor`s on one 3-vector "
+              "each; 'own Values' = how many callbacks received the caller's `Values` object (the others got a "
+              "fresh Python copy of all M variables).", "",
+              "| factors M | graph.linearize ms | GTSAM GN iteration ms | us per factor (GTSAM) | "
+              "own Values / callbacks, linearize | own Values / callbacks, GN |", "|---:|---:|---:|---:|:---|:---|"]
+        for r in ov["trivial"]:
+            L.append(f"| {r['factors']} | {1e3 * r['linearize_s']:.1f} | {1e3 * r['gn_iteration_s']:.1f} | "
+                     f"{1e6 * r['gn_iteration_s'] / r['factors']:.0f} | "
+                     f"{r['own_values_in_linearize']} / {r['callbacks_in_linearize']} | "
+                     f"{r['own_values_in_gn']} / {r['callbacks_in_gn']} |")
+        if "slope_trivial" in ov:
+            L += ["", f"Log-log slope of the GTSAM iteration vs M: **{ov['slope_trivial']:.2f}** (2 = quadratic)."]
+        if ov["linked"]:
+            L += ["", "Linked chain3 graphs at their solution: GTSAM's GN iteration ((3 its - 1 it) / 2) vs one "
+                      "Python-driven step (`graph.linearize(values).optimize()`, `values.retract`, `graph.error`):",
+                  "", "| V | pairs | variables | factors | GTSAM GN iteration ms | Python-driven step ms | ratio | "
+                  "GTSAM ms per pair |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            for r in ov["linked"]:
+                L.append(f"| {r['views']} | {r['pairs']} | {r['variables']} | {r['factors']} | "
+                         f"{1e3 * r['gtsam_gn_iteration_s']:.0f} | {1e3 * r['python_gn_step_s']:.0f} | "
+                         f"{r['gtsam_gn_iteration_s'] / r['python_gn_step_s']:.2f} | "
+                         f"{1e3 * r['gtsam_gn_iteration_s'] / r['pairs']:.2f} |")
+            if "slope_linked" in ov:
+                L += ["", f"Log-log slopes vs pairs: GTSAM iteration **{ov['slope_linked']:.2f}**, Python-driven "
+                          f"step {ov['slope_linked_python']:.2f}."]
+        L.append("")
     mn = res.get("many")
     if mn:
         L += [f"## 3. estimate_many over {mn['pairs']} independent pairs (1-3 planes, start method "
@@ -918,7 +1040,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--many", type=int, default=None, help="pairs for estimate_many (default by run)")
     ap.add_argument("--out", type=Path, default=None,
                     help="output directory (default benchmarks/results; a temporary directory for --quick/--smoke)")
-    ap.add_argument("--only", nargs="+", choices=("calibration", "scaling", "many", "profile"),
+    ap.add_argument("--only", nargs="+", choices=("calibration", "scaling", "overhead", "many", "profile"),
                     default=None)
     ap.add_argument("--render", type=Path, default=None, metavar="JSON",
                     help="only re-render viewgraph.md and the plot from a saved viewgraph.json (into its directory)")
@@ -954,7 +1076,7 @@ def main(argv=None) -> dict:
         cfg = Config(**{**asdict(cfg), **changes})
     out_dir = args.out or (REPO / "benchmarks" / "results" if run == "full"
                            else Path(tempfile.gettempdir()) / f"fhgraph_bench_viewgraph_{run}")
-    parts = set(args.only or ("calibration", "scaling", "many", "profile"))
+    parts = set(args.only or ("calibration", "scaling", "overhead", "many", "profile"))
     res = {"meta": meta(run), "config": asdict(cfg)}
     old = out_dir / "viewgraph.json"
     if args.only and old.exists():  # re-measure some parts, keep the others of the same kind of run
@@ -973,6 +1095,9 @@ def main(argv=None) -> dict:
     if "scaling" in parts:
         print("time and memory ...", flush=True)
         res["scaling"] = bench_scaling(cfg, args.seed)
+    if "overhead" in parts:
+        print("GTSAM optimizer overhead with Python factors ...", flush=True)
+        res["overhead"] = bench_gtsam_overhead(cfg, args.seed)
     if "many" in parts:
         print(f"estimate_many ({cfg.many} pairs) ...", flush=True)
         res["many"] = bench_many(cfg, args.seed)

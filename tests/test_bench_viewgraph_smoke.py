@@ -46,6 +46,10 @@ def test_smoke_run_writes_consistent_results(bench, tmp_path):
     assert all(r["pairs"] == 3 * r["views"] - 6 for r in chain)
     assert all(r["links"]["homography"] > 0 for r in rows if r["mode"] == "linked")
 
+    ov = res["overhead"]
+    assert [r["factors"] for r in ov["trivial"]] == list(bench.SMOKE.overhead_factors)
+    assert all(r["own_values_in_linearize"] == r["callbacks_in_linearize"] > 0 for r in ov["trivial"])
+
     many = res["many"]
     assert many["all_agree"] and len(many["rows"]) == 1 + len(bench.SMOKE.pool_sizes)
     assert "## 3. estimate_many" in (tmp_path / "viewgraph.md").read_text()
