@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
-import sys
+
+from ._progress import draw
 
 __all__ = ["estimate_many"]
 
@@ -13,15 +14,6 @@ def _one(job, kwargs):
 
     x1, x2, labels = job
     return estimate(x1, x2, labels, **kwargs)
-
-
-def _bar(done: int, total: int, enabled: bool):
-    if enabled and sys.stderr.isatty():
-        k = int(30 * done / max(total, 1))
-        sys.stderr.write(f"\restimate_many [{'#' * k}{'.' * (30 - k)}] {done}/{total}")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
 
 
 def estimate_many(jobs, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced", options=None,
@@ -63,7 +55,7 @@ def estimate_many(jobs, *, method: str = "joint", sigma=1.0, parameterization: s
                 results[n] = _one(job, kwargs)
             except (ValueError, TypeError, NotImplementedError) as exc:
                 raise type(exc)(f"jobs[{n}]: {exc}") from exc
-            _bar(n + 1, total, progress)
+            draw(n + 1, total, "estimate_many", progress)
         return results
     futures = {executor.submit(_one, job, kwargs): n for n, job in enumerate(jobs)}
     done = 0
@@ -76,5 +68,5 @@ def estimate_many(jobs, *, method: str = "joint", sigma=1.0, parameterization: s
                 f.cancel()
             raise type(exc)(f"jobs[{n}]: {exc}") from exc
         done += 1
-        _bar(done, total, progress)
+        draw(done, total, "estimate_many", progress)
     return results

@@ -20,12 +20,12 @@ sigma^2 chi2_2(level) goes back to -1, and planes left with fewer than 8 points 
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 from ._estimate import estimate
+from ._progress import draw
 from .geometry import fundamental_from_cameras, left_null_vector, project
 from .metrics import epipolar_error, transfer_error, zhang_distance
 
@@ -83,21 +83,6 @@ def default_plane_threshold(X: np.ndarray) -> float:
 _CORRIDOR_SPREAD = 11.93
 
 
-def _progress(items, enabled: bool, label: str):
-    items = list(items)
-    n = len(items)
-    tty = enabled and sys.stderr.isatty()
-    for k, it in enumerate(items):
-        if tty:
-            done = int(30 * k / max(n, 1))
-            sys.stderr.write(f"\r{label} [{'#' * done}{'.' * (30 - done)}] {k}/{n}")
-            sys.stderr.flush()
-        yield it
-    if enabled:
-        sys.stderr.write(f"\r{label} [{'#' * 30}] {n}/{n}\n")
-        sys.stderr.flush()
-
-
 def _epipole(F):
     e = left_null_vector(F)
     return e[:2] / e[2] if abs(e[2]) > 1e-15 else np.array([np.inf, np.inf])
@@ -140,14 +125,13 @@ def evaluate_pair(seq, i: int, j: int, labels_global, planes: str, opts: Evaluat
            "plane_points": {str(k): int((labels == k).sum()) for k in np.unique(labels[labels >= 0])},
            "plane_points_given": {str(k): int((given == k).sum()) for k in np.unique(given[given >= 0])},
            "F": {}, "H": {}, "distance": {}, "epipole_error": {}, "f_error": {}, "h_error": {}, "pairwise": {}}
-    Fs = {}
     for name, method in METHODS.items():
         r = estimate(x1, x2, labels, method=method, sigma=opts.sigma)
-        Fs[name] = r.F
         add_method(rec, seq, name, r.F, r.H, labels, opts, image_size)
     for key in _PAIRS:
         a, b = key.split("-")
-        rec["pairwise"][key] = zhang_distance(Fs[a], Fs[b], image_size, samples=opts.samples, rng=opts.seed)
+        rec["pairwise"][key] = zhang_distance(np.asarray(rec["F"][a]), np.asarray(rec["F"][b]), image_size,
+                                              samples=opts.samples, rng=opts.seed)
     return rec
 
 
@@ -200,12 +184,15 @@ def evaluate_sequence(seq, *, planes: str = "3d", pairs=None, image_size=None, o
     if pairs is None:
         pairs = [(i, j) for i in range(seq.n_views) for j in range(i + 1, seq.n_views)]
     records, skipped = [], []
-    for i, j in _progress(pairs, progress, f"{seq.name}: {len(pairs)} pairs"):
+    label = f"{seq.name}: {len(pairs)} pairs"
+    for n_done, (i, j) in enumerate(pairs):
+        draw(n_done, len(pairs), label, progress)
         n = int(np.sum((seq.tracks[:, i] >= 0) & (seq.tracks[:, j] >= 0)))
         if n < opts.min_points:
             skipped.append([int(i), int(j), n])
             continue
         records.append(evaluate_pair(seq, i, j, labels_global, planes, opts, image_size))
+    draw(len(pairs), len(pairs), label, progress)
     names_all = list(METHODS)
     link_info = None
     if linked:

@@ -16,7 +16,7 @@ The concrete protocol used by fhgraph's checks:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -54,21 +54,9 @@ class Scene:
     def with_noise(self, sigma: float, rng=None) -> "Scene":
         """The same scene with fresh noise of standard deviation sigma (pixels)."""
         rng = as_rng(rng)
-        return Scene(
-            x1=self.x1_true + sigma * rng.standard_normal(self.x1_true.shape),
-            x2=self.x2_true + sigma * rng.standard_normal(self.x2_true.shape),
-            x1_true=self.x1_true,
-            x2_true=self.x2_true,
-            labels=self.labels,
-            F=self.F,
-            H=self.H,
-            P1=self.P1,
-            P2=self.P2,
-            X=self.X,
-            planes=self.planes,
-            sigma=float(sigma),
-            image_size=self.image_size,
-        )
+        x1 = self.x1_true + sigma * rng.standard_normal(self.x1_true.shape)
+        x2 = self.x2_true + sigma * rng.standard_normal(self.x2_true.shape)
+        return replace(self, x1=x1, x2=x2, sigma=float(sigma))
 
 
 def _look_at(C: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -214,8 +202,7 @@ class SequenceScene:
 
     def with_noise(self, sigma: float, rng=None) -> "SequenceScene":
         rng = as_rng(rng)
-        return SequenceScene(x=self.x_true + sigma * rng.standard_normal(self.x_true.shape), x_true=self.x_true,
-                             labels=self.labels, P=self.P, X=self.X, planes=self.planes, sigma=float(sigma))
+        return replace(self, x=self.x_true + sigma * rng.standard_normal(self.x_true.shape), sigma=float(sigma))
 
 
 def simulate_sequence(n_views: int = 4, n_planes: int = 2, *, sigma: float = 1.0, points_per_plane: int = 20,
