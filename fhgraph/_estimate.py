@@ -51,6 +51,17 @@ def plane_parallax_F(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarra
     return normalize_matrix(skew(Vt[-1]) @ H)
 
 
+def _spread(x: np.ndarray) -> tuple[float, float]:
+    """Singular values (largest first) of the centred (n, 2) points: the norms of their projections
+    on the principal direction of the 2x2 scatter matrix (closed form) and on its normal."""
+    p = x - x.mean(axis=0)
+    (a, b), (_, c) = p.T @ p
+    t = 0.5 * np.arctan2(2.0 * b, a - c)
+    n = np.array([-np.sin(t), np.cos(t)])
+    small = float(np.linalg.norm(p @ n))
+    return float(np.sqrt(max(a + c - small * small, 0.0))), small
+
+
 def _check_planes(x1, x2, labels, sigma):
     off, ids = split_labels(labels)
     for pid in ids:
@@ -59,8 +70,7 @@ def _check_planes(x1, x2, labels, sigma):
         if n < 4:
             raise ValueError(f"labels: plane {pid} has {n} point(s); a plane needs at least 4 points")
         for x, name in ((x1, "view 1"), (x2, "view 2")):
-            p = x[m] - x[m].mean(axis=0)
-            s = np.linalg.svd(p, compute_uv=False)
+            s = _spread(x[m])
             limit = sigma if sigma != "estimate" else 1e-6 * s[0] / np.sqrt(n)
             if s[1] / np.sqrt(n) <= limit:
                 raise DegenerateError(
@@ -297,9 +307,13 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         Fn_, Hn_ = problem.FH(p)
         return normalize_matrix(T2.T @ Fn_ @ T1), [normalize_matrix(iT2 @ H @ T1) for H in Hn_]
 
-    F_init, H_init = to_pixels(params)
     F, Hs = to_pixels(final)
-    _, initial_cost = _cost_terms(F_init, H_init, ids, x1, x2, labels)
+    if method == "joint" and not priors and robust is None:
+        # the solver's first error is (16) at the initial values (the gauge row is zero there)
+        initial_cost = 2.0 * history[0] * sigma_used**2
+    else:
+        F_init, H_init = to_pixels(params)
+        _, initial_cost = _cost_terms(F_init, H_init, ids, x1, x2, labels)
     residuals, final_cost = _cost_terms(F, Hs, ids, x1, x2, labels)
     robust_cost = float(np.sum(robust.rho(residuals))) if robust is not None else 0.0
     e2 = normalize_vector(left_null_vector(F))

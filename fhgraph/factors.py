@@ -23,7 +23,7 @@ import gtsam
 import numpy as np
 
 from .geometry import parameterization as par
-from .geometry.sampson import epipolar_residuals, homography_residuals
+from .geometry.sampson import EpipolarTerm, HomographyTerm
 
 __all__ = [
     "Keys",
@@ -58,14 +58,31 @@ class Keys:
         return gtsam.symbol("h", self.pair * 100_000 + int(k))
 
 
+# skew(E_i) for the unit vectors E_i: [b]_x M = sum_i b_i (_GEN[i] @ M)
+_GEN = np.array([par.skew(np.eye(3)[i]) for i in range(3)])
+_GEN.flags.writeable = False
+_EYE3 = np.eye(3)
+_EYE9T = np.eye(9)
+_EYE9T.flags.writeable = False
+
+
 class Model:
-    """F and H_k of one pair from GTSAM values, with Jacobians in each variable's tangent space."""
+    """F and H_k of one pair from GTSAM values, with Jacobians in each variable's tangent space.
+
+    ``F_lin`` / ``H_lin`` give the matrix and the transposed Jacobians of its vec (row-major) with
+    respect to all of the factor's variables stacked, (sum of tangent dims, 9), as the factors use
+    them; ``F`` / ``H`` give the same as a list of (9, dim) blocks, one per key.
+    """
 
     def __init__(self, keys: Keys, parameterization: str, j: int):
         self.keys = keys
         self.full = parameterization == "full"
         self.j = int(j)
         self.mkey = keys.A if self.full else keys.R
+        self.mdim = 9 if self.full else 6
+        # transposed d vec(A) / d (A or R): rows of the identity for the entries that are parameters
+        self._dA_T = _EYE9T if self.full else np.ascontiguousarray(par._selection(self.j).T)
+        self._rows = [i for i in range(3) if i != self.j]
 
     def F_keys(self) -> list[int]:
         return [self.keys.e, self.mkey]
@@ -73,63 +90,92 @@ class Model:
     def H_keys(self, k: int) -> list[int]:
         return [self.keys.e, self.mkey, self.keys.v(k)]
 
-    def F(self, values: gtsam.Values, jac: bool):
-        u = values.atUnit3(self.keys.e)
-        e = u.point3()
+    def _A(self, values):
         M = values.atVector(self.mkey)
         if self.full:
-            A = M.reshape(3, 3)
-            F = par.skew(e) @ A
-            if not jac:
-                return F, None
-            return F, [par._dF_de(A) @ u.basis(), par.kron_I3(par.skew(e))]
-        A = par.embed_R(M, self.j)
+            return M.reshape(3, 3)
+        A = np.zeros((3, 3))
+        A[self._rows] = M.reshape(2, 3)
+        return A
+
+    def F_lin(self, values: gtsam.Values, jac: bool):
+        u = values.atUnit3(self.keys.e)
+        e = u.point3()
+        A = self._A(values)
         F = par.skew(e) @ A
         if not jac:
             return F, None
-        return F, [par._dF_de(A) @ u.basis(), par.kron_I3(par.skew(e)) @ par._selection(self.j)]
+        Dt = np.empty((2 + self.mdim, 9))
+        Dt[:2] = u.basis().T @ (_GEN @ A).reshape(3, 9)  # vec([b]_x A) for the basis vectors b
+        S = par.skew(e) if self.full else par.skew(e)[:, self._rows]
+        # vec([e]_x A) = kron([e]_x, I3) vec(A), restricted to the parameter rows of A
+        Dt[2:] = (S.T[:, None, :, None] * _EYE3[None, :, None, :]).reshape(self.mdim, 9)
+        return F, Dt
 
-    def H(self, values: gtsam.Values, k: int, jac: bool):
+    def H_lin(self, values: gtsam.Values, k: int, jac: bool):
         u = values.atUnit3(self.keys.e)
         e = u.point3()
-        M = values.atVector(self.mkey)
         v = values.atVector(self.keys.v(k))
-        A = M.reshape(3, 3) if self.full else par.embed_R(M, self.j)
-        H = A - np.outer(e, v)
+        H = self._A(values) - np.outer(e, v)
         if not jac:
             return H, None
-        dA = np.eye(9) if self.full else par._selection(self.j)
-        return H, [par._dH_de(v) @ u.basis(), dA, par._dH_dv(e)]
+        m = self.mdim
+        Dt = np.empty((5 + m, 9))
+        Dt[:2] = (u.basis().T[:, :, None] * -v).reshape(2, 9)  # vec(-b v^T)
+        Dt[2:2 + m] = self._dA_T
+        Dt[2 + m:] = (_EYE3[:, None, :] * -e[None, :, None]).reshape(3, 9)  # vec(-e v^T) by v
+        return H, Dt
+
+    def _blocks(self, Dt, dims):
+        out, i = [], 0
+        for d in dims:
+            out.append(Dt[i:i + d].T)
+            i += d
+        return out
+
+    def F(self, values: gtsam.Values, jac: bool):
+        F, Dt = self.F_lin(values, jac)
+        return F, (None if Dt is None else self._blocks(Dt, (2, self.mdim)))
+
+    def H(self, values: gtsam.Values, k: int, jac: bool):
+        H, Dt = self.H_lin(values, k, jac)
+        return H, (None if Dt is None else self._blocks(Dt, (2, self.mdim, 3)))
 
 
-def _epipolar_error(model: Model, x1, x2, weights, this, values, H):
+def _assign(H, Dt, Jt, dims):
+    """GTSAM's Jacobian blocks (rows x dim, column-major views) from Dt (dims, 9) and Jt (9, rows)."""
+    full = Dt @ Jt
+    i = 0
+    for n, d in enumerate(dims):
+        H[n] = full[i:i + d].T
+        i += d
+
+
+def _epipolar_error(model: Model, term: EpipolarTerm, weights, this, values, H):
     want = H is not None
-    F, dF = model.F(values, want)
+    F, Dt = model.F_lin(values, want)
     if not want:
-        r = epipolar_residuals(F, x1, x2)
+        r = term.residuals(F)
         return r if weights is None else r * weights
-    r, Jr = epipolar_residuals(F, x1, x2, jacobian=True)
+    r, J = term.linearize(F)  # J (9, N)
     if weights is not None:
         r = r * weights
-        Jr = Jr * weights[:, None]
-    for i, D in enumerate(dF):
-        H[i] = Jr @ D
+        J = J * weights
+    _assign(H, Dt, J, (2, model.mdim))
     return r
 
 
-def _homography_error(evaluate, x1, x2, weights, this, values, H):
+def _homography_error(evaluate, term: HomographyTerm, weights, dims, this, values, H):
     want = H is not None
-    Hm, dH = evaluate(values, want)
+    Hm, Dt = evaluate(values, want)
     if not want:
-        r = homography_residuals(Hm, x1, x2)
-        return (r if weights is None else r * weights[:, None]).ravel()
-    r, Jr = homography_residuals(Hm, x1, x2, jacobian=True)
+        r = term.residuals(Hm)  # (2, N): residual rows ordered first components, then second
+        return (r if weights is None else r * weights).ravel()
+    r, J = term.linearize(Hm)  # (2, 9, N)
     if weights is not None:
-        r = r * weights[:, None]
-        Jr = Jr * weights[:, None, None]
-    Jr = Jr.reshape(-1, 9)
-    for i, D in enumerate(dH):
-        H[i] = Jr @ D
+        r = r * weights
+        J = J * weights
+    _assign(H, Dt, J.transpose(1, 0, 2).reshape(9, -1), dims)
     return r.ravel()
 
 
@@ -140,29 +186,29 @@ def epipolar_factor(model: Model, x1: np.ndarray, x2: np.ndarray, sigma: float, 
     every evaluation, so it may be updated in place between solves.
     """
     noise = gtsam.noiseModel.Isotropic.Sigma(len(x1), sigma)
-    return gtsam.CustomFactor(noise, model.F_keys(), partial(_epipolar_error, model, x1, x2, weights))
+    return gtsam.CustomFactor(noise, model.F_keys(), partial(_epipolar_error, model, EpipolarTerm(x1, x2), weights))
 
 
 def homography_factor(model: Model, k: int, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
     """Sampson homography residuals (15) of the points of plane k (position), 2 rows per point."""
     noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(x1), sigma)
-    ev = partial(model.H, k=k)
 
     def evaluate(values, want):
-        return ev(values, jac=want)
+        return model.H_lin(values, k, want)
 
-    return gtsam.CustomFactor(noise, model.H_keys(k), partial(_homography_error, evaluate, x1, x2, weights))
+    return gtsam.CustomFactor(noise, model.H_keys(k), partial(_homography_error, evaluate, HomographyTerm(x1, x2),
+                                                              weights, (2, model.mdim, 3)))
 
 
 def free_homography_factor(key: int, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
     """Sampson residuals (15) of a free homography vec(H) (9-vector variable ``key``)."""
     noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(x1), sigma)
-    eye = [np.eye(9)]
 
     def evaluate(values, want):
-        return values.atVector(key).reshape(3, 3), (eye if want else None)
+        return values.atVector(key).reshape(3, 3), (_EYE9T if want else None)
 
-    return gtsam.CustomFactor(noise, [key], partial(_homography_error, evaluate, x1, x2, weights))
+    return gtsam.CustomFactor(noise, [key], partial(_homography_error, evaluate, HomographyTerm(x1, x2), weights,
+                                                    (9,)))
 
 
 def _linear_error(blocks, d, this, values, H):

@@ -143,6 +143,12 @@ def test_two_planes_and_no_other_point_converge_with_noise(method, parameterizat
 
 
 # -- collinear plane points -----------------------------------------------------------------------
+def off_line(p, d):
+    """Collinear points p (n, 2) moved off their line by +-d, alternating."""
+    t = (p[-1] - p[0]) / np.linalg.norm(p[-1] - p[0])
+    return p + (d * (-1.0) ** np.arange(len(p)))[:, None] * np.array([-t[1], t[0]])
+
+
 def collinear_plane_scene(rng=3):
     """A 2-plane scene whose plane 1 is replaced by points on one 3D line of that plane."""
     sc = simulate(2, sigma=0.0, rng=rng)
@@ -157,6 +163,10 @@ def collinear_plane_scene(rng=3):
 @pytest.mark.parametrize("method", ["joint", "separate", "linear"])
 def test_collinear_plane_points_raise_degenerate_error_naming_the_plane(method, sigma):
     sc, x1, x2, m = collinear_plane_scene()
+    # move the points of view 1 off their line by +-d (alternating) so that the distance in the
+    # message is well defined (exactly collinear points give a distance of rounding noise)
+    x1 = x1.copy()
+    x1[m] = off_line(x1[m], 0.3 if sigma == 1.0 else 1e-9 * np.ptp(x1[m], axis=0).max())
     labels = relabel(sc.labels, 1, 4)
     with pytest.raises(DegenerateError) as exc:
         fhgraph.estimate(x1, x2, labels, method=method, sigma=sigma)
@@ -182,7 +192,7 @@ def test_plane_seen_edge_on_in_view_2_raises_degenerate_error_naming_view_2():
     for Pm in (sc.P1, sc.P2):
         assert np.all((X @ Pm[2, :3] + Pm[2, 3]) > 0)  # in front of both cameras
     x1 = np.vstack([project(sc.P1, X), sc.x1[off]])
-    x2 = np.vstack([project(sc.P2, X), sc.x2[off]])
+    x2 = np.vstack([off_line(project(sc.P2, X), 0.3), sc.x2[off]])  # 0.3 px: a well-defined distance
     labels = np.r_[np.full(12, 2), np.full(len(off), -1)]
     with pytest.raises(DegenerateError) as exc:
         fhgraph.estimate(x1, x2, labels)

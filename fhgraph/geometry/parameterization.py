@@ -160,7 +160,9 @@ def R_from_F(F: np.ndarray, e2: np.ndarray, j: int) -> np.ndarray:
 
 def fit_v(e2: np.ndarray, A_F: np.ndarray, H: np.ndarray) -> np.ndarray:
     """v (3,) from lambda H = A_F - e2 v^T, least squares over (lambda, v) (H has its own scale, sign)."""
-    M = np.column_stack([H.ravel(), np.kron(e2.reshape(3, 1), np.eye(3))])
+    M = np.empty((9, 4))
+    M[:, 0] = H.ravel()
+    M[:, 1:] = (np.asarray(e2, dtype=float)[:, None, None] * _EYE3[None]).reshape(9, 3)
     sol, *_ = np.linalg.lstsq(M, A_F.ravel(), rcond=None)
     return sol[1:]
 

@@ -18,99 +18,152 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["epipolar_residuals", "homography_residuals", "sampson_F", "sampson_H"]
+__all__ = ["EpipolarTerm", "HomographyTerm", "epipolar_residuals", "homography_residuals", "sampson_F", "sampson_H"]
+
+
+class EpipolarTerm:
+    """The epipolar residuals of a fixed point set, with what does not depend on F computed once.
+
+    Arrays are laid out point-last ("structure of arrays"), which keeps every numpy operation on
+    contiguous rows: ``residuals(F)`` gives r (N,), ``linearize(F)`` gives (r, J) with
+    J = d r / d vec(F) as (9, N). The factor layer keeps one per factor, so each of GTSAM's calls does
+    only the F-dependent work (a fixed number of vectorized operations, whatever N).
+    """
+
+    def __init__(self, x1: np.ndarray, x2: np.ndarray):
+        N = len(x1)
+        self.X1 = np.ones((3, N))
+        self.X1[:2] = np.asarray(x1, dtype=float).T
+        self.X2 = np.ones((3, N))
+        self.X2[:2] = np.asarray(x2, dtype=float).T
+        self._de = None  # d e / d vec(F) = x2 x1^T, (9, N), built at the first linearization
+
+    def _parts(self, F):
+        Fx1 = F @ self.X1  # columns F x1
+        Ftx2 = F.T @ self.X2  # columns F^T x2
+        e = np.einsum("ij,ij->j", self.X2, Fx1)
+        Fx1[2] = 0.0
+        Ftx2[2] = 0.0
+        g = np.einsum("ij,ij->j", Fx1, Fx1) + np.einsum("ij,ij->j", Ftx2, Ftx2)
+        return e, g, Fx1, Ftx2
+
+    def residuals(self, F: np.ndarray) -> np.ndarray:
+        e, g, _, _ = self._parts(F)
+        return e / np.sqrt(g)
+
+    def linearize(self, F: np.ndarray):
+        e, g, P, Q = self._parts(F)
+        N = len(e)
+        if self._de is None:
+            self._de = (self.X2[:, None, :] * self.X1[None, :, :]).reshape(9, N)
+        isg = 1.0 / np.sqrt(g)
+        # d g / d F_ab / 2 = (F x1)_a x1_b [a < 2] + x2_a (F^T x2)_b [b < 2]
+        dg = self.X2[:, None, :] * Q[None, :, :]
+        dg += P[:, None, :] * self.X1[None, :, :]
+        J = self._de * isg
+        J -= (e * isg / g) * dg.reshape(9, N)
+        return e * isg, J
+
+
+class HomographyTerm:
+    """The homography residuals of a fixed point set (see :class:`EpipolarTerm`): r as (2, N) (row 0
+    the first whitened component of every point, row 1 the second), J = d r / d vec(H) as (2, 9, N)."""
+
+    def __init__(self, x1: np.ndarray, x2: np.ndarray):
+        N = len(x1)
+        self.X1 = np.ones((3, N))
+        self.X1[:2] = np.asarray(x1, dtype=float).T
+        self.X = self.X1[:2]
+        self.u = np.array(x2[:, 0], dtype=float)
+        self.v = np.array(x2[:, 1], dtype=float)
+        self._basis = None  # (5, 9, N): d e1, d e2, d a / 2, d b, d c / 2 by vec(H)
+
+    def _parts(self, H):
+        h1, h2, h3 = H @ self.X1  # H x1
+        u, v = self.u, self.v
+        e1 = v * h3 - h2  # first two rows of [x2]_x H x1
+        e2 = h1 - u * h3
+        # J_i = d eps / d (x, y, u, v): rows (p1, p2, 0, h3) and (q1, q2, -h3, 0); P = (p1, p2)
+        c2 = H[2, :2, None]
+        P = v * c2
+        P -= H[1, :2, None]
+        Q = H[0, :2, None] - u * c2
+        hh = h3 * h3
+        a = np.einsum("ij,ij->j", P, P) + hh
+        b = np.einsum("ij,ij->j", P, Q)
+        c = np.einsum("ij,ij->j", Q, Q) + hh
+        ba = b / a
+        d = c - b * ba  # Schur complement: L = [[sqrt(a), 0], [b / sqrt(a), sqrt(d)]]
+        w = e2 - ba * e1
+        return e1, h3, P, Q, a, ba, d, w
+
+    def residuals(self, H: np.ndarray) -> np.ndarray:
+        e1, _, _, _, a, _, d, w = self._parts(H)
+        r = np.empty((2, len(e1)))
+        np.divide(e1, np.sqrt(a), out=r[0])
+        np.divide(w, np.sqrt(d), out=r[1])
+        return r
+
+    def linearize(self, H: np.ndarray):
+        e1, h3, P, Q, a, ba, d, w = self._parts(H)
+        N = len(e1)
+        u, v, X = self.u, self.v, self.X
+        B = self._basis
+        if B is None:  # the parts that do not depend on H; the zero blocks stay zero
+            B = self._basis = np.zeros((5, 9, N))
+            B[0, 3:6], B[0, 6:9] = -self.X1, v * self.X1  # d e1
+            B[1, 0:3], B[1, 6:9] = self.X1, -u * self.X1  # d e2
+        h3X = h3 * X
+        # d a / 2: H2* (-P, 0), H3* (v P + h3 X, h3);  d b: H1* (P, 0), H2* (-Q, 0), H3* (v Q - u P, 0);
+        # d c / 2: H1* (Q, 0), H3* (h3 X - u Q, h3)
+        np.negative(P, out=B[2, 3:5])
+        np.multiply(v, P, out=B[2, 6:8])
+        B[2, 6:8] += h3X
+        B[2, 8] = h3
+        B[3, 0:2] = P
+        np.negative(Q, out=B[3, 3:5])
+        np.multiply(v, Q, out=B[3, 6:8])
+        B[3, 6:8] -= u * P
+        B[4, 0:2] = Q
+        np.multiply(u, Q, out=B[4, 6:8])
+        np.subtract(h3X, B[4, 6:8], out=B[4, 6:8])
+        B[4, 8] = h3
+        # r1 = e1 / sqrt(a);  r2 = w / sqrt(d), w = e2 - (b/a) e1, d = c - b^2/a, so
+        #   d r1 = A1 de1 + B1 da,   d r2 = C2 de2 + C1 de1 + Cb db + Ca da + Cc dc
+        isa = 1.0 / np.sqrt(a)
+        g = 1.0 / np.sqrt(d)
+        e1a = e1 / a
+        r = np.empty((2, N))
+        np.multiply(e1, isa, out=r[0])
+        np.multiply(w, g, out=r[1])
+        dl2 = -w * g / d  # 2 dl
+        J = np.empty((2, 9, N))
+        np.multiply(B[0], isa, out=J[0])
+        J[0] -= (e1a * isa) * B[2]  # 2 B1 times d a / 2
+        np.multiply(B[1], g, out=J[1])
+        J[1] -= (g * ba) * B[0]
+        J[1] -= (g * e1a + dl2 * ba) * B[3]
+        J[1] += (2.0 * g * e1a * ba + dl2 * ba * ba) * B[2]
+        J[1] += dl2 * B[4]
+        return r, J
 
 
 def epipolar_residuals(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian: bool = False):
     """Signed Sampson residuals (N,) of x2^T F x1 = 0, and optionally d r / d vec(F), (N, 9)."""
-    X1 = np.column_stack([x1, np.ones(len(x1))])
-    X2 = np.column_stack([x2, np.ones(len(x2))])
-    Fx1 = X1 @ F.T  # (N, 3) rows F x1
-    Ftx2 = X2 @ F  # (N, 3) rows F^T x2
-    e = np.einsum("ij,ij->i", X2, Fx1)
-    g = Fx1[:, 0] ** 2 + Fx1[:, 1] ** 2 + Ftx2[:, 0] ** 2 + Ftx2[:, 1] ** 2
-    sg = np.sqrt(g)
-    r = e / sg
+    term = EpipolarTerm(x1, x2)
     if not jacobian:
-        return r
-    N = len(x1)
-    de = (X2[:, :, None] * X1[:, None, :]).reshape(N, 9)  # d e / d F_ab = x2_a x1_b
-    dg = np.zeros((N, 3, 3))
-    dg[:, 0, :] += 2.0 * Fx1[:, 0:1] * X1
-    dg[:, 1, :] += 2.0 * Fx1[:, 1:2] * X1
-    dg[:, :, 0] += 2.0 * Ftx2[:, 0:1] * X2
-    dg[:, :, 1] += 2.0 * Ftx2[:, 1:2] * X2
-    J = de / sg[:, None] - (0.5 * e / (g * sg))[:, None] * dg.reshape(N, 9)
-    return r, J
+        return term.residuals(F)
+    r, J = term.linearize(F)
+    return r, J.T
 
 
 def homography_residuals(H: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian: bool = False):
     """Whitened Sampson residuals (N, 2) of x2 ~ H x1, and optionally d r / d vec(H), (N, 2, 9)."""
-    N = len(x1)
-    x, y = x1[:, 0], x1[:, 1]
-    u, v = x2[:, 0], x2[:, 1]
-    h1 = H[0, 0] * x + H[0, 1] * y + H[0, 2]
-    h2 = H[1, 0] * x + H[1, 1] * y + H[1, 2]
-    h3 = H[2, 0] * x + H[2, 1] * y + H[2, 2]
-    # algebraic error: first two rows of [x2]_x H x1
-    e1 = v * h3 - h2
-    e2 = h1 - u * h3
-    # J_i = d eps / d (x, y, u, v): rows (p1, p2, 0, h3) and (q1, q2, -h3, 0)
-    p1 = v * H[2, 0] - H[1, 0]
-    p2 = v * H[2, 1] - H[1, 1]
-    q1 = H[0, 0] - u * H[2, 0]
-    q2 = H[0, 1] - u * H[2, 1]
-    hh = h3 * h3
-    a = p1 * p1 + p2 * p2 + hh
-    b = p1 * q1 + p2 * q2
-    c = q1 * q1 + q2 * q2 + hh
-    sa = np.sqrt(a)
-    ba = b / a
-    d = c - b * ba
-    sd = np.sqrt(d)
-    w = e2 - ba * e1
-    r = np.empty((N, 2))
-    r[:, 0] = e1 / sa
-    r[:, 1] = w / sd
+    term = HomographyTerm(x1, x2)
     if not jacobian:
-        return r
-    # r1 = e1 / sqrt(a);  r2 = w / sqrt(d), w = e2 - (b/a) e1, d = c - b^2/a. With the derivatives of
-    # e1, e2, a, b, c with respect to vec(H) (row-major), both rows are combinations
-    #   d r1 = A1 de1 + B1 da,   d r2 = C2 de2 + C1 de1 + Cb db + Ca da + Cc dc
-    A1 = 1.0 / sa
-    B1 = -0.5 * e1 / (a * sa)
-    g = 1.0 / sd
-    dl = -0.5 * w / (d * sd)
-    C2 = g
-    C1 = -g * ba
-    Cb = -g * e1 / a - 2.0 * dl * ba
-    Ca = g * e1 * ba / a + dl * ba * ba
-    Cc = dl
-    # non-zero entries: de1: H2* = -X, H3* = v X; de2: H1* = X, H3* = -u X;
-    # da: H21 -2p1, H22 -2p2, H31 2(p1 v + h3 x), H32 2(p2 v + h3 y), H33 2 h3;
-    # db: H11 p1, H12 p2, H21 -q1, H22 -q2, H31 v q1 - u p1, H32 v q2 - u p2;
-    # dc: H11 2 q1, H12 2 q2, H31 2(h3 x - u q1), H32 2(h3 y - u q2), H33 2 h3
-    J = np.empty((N, 2, 9))
-    J1, J2 = J[:, 0], J[:, 1]
-    J1[:, 0] = J1[:, 1] = J1[:, 2] = 0.0
-    J1[:, 3] = -A1 * x - 2.0 * B1 * p1
-    J1[:, 4] = -A1 * y - 2.0 * B1 * p2
-    J1[:, 5] = -A1
-    J1[:, 6] = A1 * v * x + 2.0 * B1 * (p1 * v + h3 * x)
-    J1[:, 7] = A1 * v * y + 2.0 * B1 * (p2 * v + h3 * y)
-    J1[:, 8] = A1 * v + 2.0 * B1 * h3
-    J2[:, 0] = C2 * x + Cb * p1 + 2.0 * Cc * q1
-    J2[:, 1] = C2 * y + Cb * p2 + 2.0 * Cc * q2
-    J2[:, 2] = C2
-    J2[:, 3] = -C1 * x - Cb * q1 - 2.0 * Ca * p1
-    J2[:, 4] = -C1 * y - Cb * q2 - 2.0 * Ca * p2
-    J2[:, 5] = -C1
-    J2[:, 6] = ((C1 * v - C2 * u) * x + Cb * (v * q1 - u * p1) + 2.0 * Ca * (p1 * v + h3 * x)
-                + 2.0 * Cc * (h3 * x - u * q1))
-    J2[:, 7] = ((C1 * v - C2 * u) * y + Cb * (v * q2 - u * p2) + 2.0 * Ca * (p2 * v + h3 * y)
-                + 2.0 * Cc * (h3 * y - u * q2))
-    J2[:, 8] = C1 * v - C2 * u + 2.0 * (Ca + Cc) * h3
-    return r, J
+        return term.residuals(H).T
+    r, J = term.linearize(H)
+    return r.T, J.transpose(2, 0, 1)
 
 
 def sampson_F(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
