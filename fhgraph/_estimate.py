@@ -51,31 +51,39 @@ def plane_parallax_F(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarra
     return normalize_matrix(skew(Vt[-1]) @ H)
 
 
-def _spread(x: np.ndarray) -> tuple[float, float]:
-    """Singular values (largest first) of the centred (n, 2) points: the norms of their projections
-    on the principal direction of the 2x2 scatter matrix (closed form) and on its normal."""
-    p = x - x.mean(axis=0)
-    (a, b), (_, c) = p.T @ p
-    t = 0.5 * np.arctan2(2.0 * b, a - c)
-    n = np.array([-np.sin(t), np.cos(t)])
-    small = float(np.linalg.norm(p @ n))
-    return float(np.sqrt(max(a + c - small * small, 0.0))), small
+def _line_distances(x: np.ndarray, pos: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per group g (points with pos == g, counts n): the RMS distance of its points (x, (N, 2)) to
+    their centroid along the group's principal direction and across it (to its best line)."""
+    G = len(n)
+    c = np.stack([np.bincount(pos, x[:, 0], G), np.bincount(pos, x[:, 1], G)], axis=1) / n[:, None]
+    p = x - c[pos]
+    a = np.bincount(pos, p[:, 0] * p[:, 0], G)
+    b = np.bincount(pos, p[:, 0] * p[:, 1], G)
+    cc = np.bincount(pos, p[:, 1] * p[:, 1], G)
+    t = 0.5 * np.arctan2(2.0 * b, a - cc)  # principal direction of the 2x2 scatter matrix
+    across = np.bincount(pos, (p[:, 1] * np.cos(t)[pos] - p[:, 0] * np.sin(t)[pos]) ** 2, G)
+    along = np.maximum(a + cc - across, 0.0)
+    return np.sqrt(along / n), np.sqrt(across / n)
 
 
 def _check_planes(x1, x2, labels, sigma):
     off, ids = split_labels(labels)
-    for pid in ids:
-        m = labels == pid
-        n = int(m.sum())
-        if n < 4:
-            raise ValueError(f"labels: plane {pid} has {n} point(s); a plane needs at least 4 points")
-        for x, name in ((x1, "view 1"), (x2, "view 2")):
-            s = _spread(x[m])
-            limit = sigma if sigma != "estimate" else 1e-6 * s[0] / np.sqrt(n)
-            if s[1] / np.sqrt(n) <= limit:
+    if not ids:
+        return off, ids
+    on = ~off
+    pos = np.searchsorted(ids, labels[on])
+    n = np.bincount(pos, minlength=len(ids))
+    for pid, c in zip(ids, n):
+        if c < 4:
+            raise ValueError(f"labels: plane {pid} has {c} point(s); a plane needs at least 4 points")
+    spread = [(name, *_line_distances(x[on], pos, n)) for x, name in ((x1, "view 1"), (x2, "view 2"))]
+    for k, pid in enumerate(ids):
+        for name, along, across in spread:
+            limit = sigma if sigma != "estimate" else 1e-6 * along[k]
+            if across[k] <= limit:
                 raise DegenerateError(
-                    f"plane {pid}: its {n} points are (nearly) collinear in {name} (RMS distance "
-                    f"{s[1] / np.sqrt(n):.3g} px to their best line, not more than {limit:.3g} px, the noise level), "
+                    f"plane {pid}: its {n[k]} points are (nearly) collinear in {name} (RMS distance "
+                    f"{across[k]:.3g} px to their best line, not more than {limit:.3g} px, the noise level), "
                     "so its homography is not determined; label them -1 or add points that span the plane")
     return off, ids
 

@@ -83,6 +83,7 @@ class Model:
         # transposed d vec(A) / d (A or R): rows of the identity for the entries that are parameters
         self._dA_T = _EYE9T if self.full else np.ascontiguousarray(par._selection(self.j).T)
         self._rows = [i for i in range(3) if i != self.j]
+        self._rsl = (slice(1, 3), slice(0, 3, 2), slice(0, 2))[self.j]  # the rows other than j
 
     def F_keys(self) -> list[int]:
         return [self.keys.e, self.mkey]
@@ -95,7 +96,7 @@ class Model:
         if self.full:
             return M.reshape(3, 3)
         A = np.zeros((3, 3))
-        A[self._rows] = M.reshape(2, 3)
+        A[self._rsl] = M.reshape(2, 3)
         return A
 
     def F_lin(self, values: gtsam.Values, jac: bool):
@@ -107,7 +108,7 @@ class Model:
             return F, None
         Dt = np.empty((2 + self.mdim, 9))
         Dt[:2] = u.basis().T @ (_GEN @ A).reshape(3, 9)  # vec([b]_x A) for the basis vectors b
-        S = par.skew(e) if self.full else par.skew(e)[:, self._rows]
+        S = par.skew(e) if self.full else par.skew(e)[:, self._rsl]
         # vec([e]_x A) = kron([e]_x, I3) vec(A), restricted to the parameter rows of A
         Dt[2:] = (S.T[:, None, :, None] * _EYE3[None, :, None, :]).reshape(self.mdim, 9)
         return F, Dt
@@ -116,7 +117,7 @@ class Model:
         u = values.atUnit3(self.keys.e)
         e = u.point3()
         v = values.atVector(self.keys.v(k))
-        H = self._A(values) - np.outer(e, v)
+        H = self._A(values) - e[:, None] * v
         if not jac:
             return H, None
         m = self.mdim

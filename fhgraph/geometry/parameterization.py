@@ -154,6 +154,9 @@ def full_jacobians(e2: np.ndarray, A: np.ndarray, vbars: list[np.ndarray]) -> di
 def R_from_F(F: np.ndarray, e2: np.ndarray, j: int) -> np.ndarray:
     """R (6,) with [e2]_x A_F = F in least squares (exact when F^T e2 = 0)."""
     C = skew(e2)[:, _rows(j)]  # [e2]_{x,2}: the two columns other than j
+    if abs(e2[j]) >= 0.5 * np.abs(e2).max():
+        # normal equations: det(C^T C) = e2_j^2 |e2|^2, well away from 0 for j = argmax |e2_j|
+        return np.linalg.solve(C.T @ C, C.T @ F).ravel()
     R, *_ = np.linalg.lstsq(C, F, rcond=None)
     return R.ravel()
 

@@ -21,136 +21,207 @@ import numpy as np
 __all__ = ["EpipolarTerm", "HomographyTerm", "epipolar_residuals", "homography_residuals", "sampson_F", "sampson_H"]
 
 
-class EpipolarTerm:
+# Below this many points a term stores, for each of the 9 entries of vec(M), the quantities that are
+# linear in M (M = F or H), so that each evaluation gets all of them with one matrix product instead
+# of a dozen small numpy operations (whose fixed cost dominates at small N). Memory: about 1 kB (F) and
+# 2.5 kB (H) per point. Above it they are computed directly (the same formulas, one pass).
+PRECOMPUTE_MAX_POINTS = 4096
+_UNIT = np.eye(9).reshape(9, 3, 3)
+
+
+class _LinearMaps:
+    """Quantities linear in M, directly or from precomputed maps (one product with vec(M))."""
+
+    def _setup(self, N: int, precompute):
+        self._maps = None
+        if precompute is None:
+            precompute = N <= PRECOMPUTE_MAX_POINTS
+        if precompute:  # the direct formulas evaluated at the 9 unit matrices at once (they are batched)
+            res = self._res_direct(_UNIT)  # (9, rows, N)
+            jac = self._jac_direct(_UNIT, res)  # (9, ..., N)
+            self._maps = (res.reshape(9, -1), res.shape[1:], jac.reshape(9, -1), jac.shape[1:])
+        self._last = None  # (M bytes, parts) of the last evaluation: GTSAM linearizes where it last
+        # evaluated the error (an accepted step), so the residual part is not computed twice
+
+    def _res_lin(self, M):
+        if self._maps is None:
+            return self._res_direct(M)
+        R, rs, _, _ = self._maps
+        return (M.reshape(9) @ R).reshape(rs)
+
+    def _jac_lin(self, M, lin):
+        if self._maps is None:
+            return self._jac_direct(M, lin)
+        _, _, Jm, js = self._maps
+        return (M.reshape(9) @ Jm).reshape(js)
+
+    def _parts(self, M):
+        key = M.tobytes()
+        last = self._last
+        if last is not None and last[0] == key:
+            return last[1]
+        parts = self._compute(self._res_lin(M))
+        self._last = (key, parts)
+        return parts
+
+
+class EpipolarTerm(_LinearMaps):
     """The epipolar residuals of a fixed point set, with what does not depend on F computed once.
 
     Arrays are laid out point-last ("structure of arrays"), which keeps every numpy operation on
     contiguous rows: ``residuals(F)`` gives r (N,), ``linearize(F)`` gives (r, J) with
     J = d r / d vec(F) as (9, N). The factor layer keeps one per factor, so each of GTSAM's calls does
-    only the F-dependent work (a fixed number of vectorized operations, whatever N).
+    only the F-dependent work (a fixed number of vectorized operations, whatever N). ``precompute``:
+    store the linear maps (default: when N <= PRECOMPUTE_MAX_POINTS).
     """
 
-    def __init__(self, x1: np.ndarray, x2: np.ndarray):
+    def __init__(self, x1: np.ndarray, x2: np.ndarray, precompute=None):
         N = len(x1)
         self.X1 = np.ones((3, N))
         self.X1[:2] = np.asarray(x1, dtype=float).T
         self.X2 = np.ones((3, N))
         self.X2[:2] = np.asarray(x2, dtype=float).T
         self._de = None  # d e / d vec(F) = x2 x1^T, (9, N), built at the first linearization
+        self._setup(N, precompute)
 
-    def _parts(self, F):
-        Fx1 = F @ self.X1  # columns F x1
-        Ftx2 = F.T @ self.X2  # columns F^T x2
-        e = np.einsum("ij,ij->j", self.X2, Fx1)
-        Fx1[2] = 0.0
-        Ftx2[2] = 0.0
-        g = np.einsum("ij,ij->j", Fx1, Fx1) + np.einsum("ij,ij->j", Ftx2, Ftx2)
-        return e, g, Fx1, Ftx2
+    def _res_direct(self, F):
+        """(..., 5, N) for F (..., 3, 3): e = x2^T F x1, the first two entries of F x1 and of F^T x2."""
+        out = np.empty(F.shape[:-2] + (5, self.X1.shape[1]))
+        Fx1 = F @ self.X1
+        out[..., 0, :] = np.einsum("...ij,ij->...j", Fx1, self.X2)
+        out[..., 1:3, :] = Fx1[..., :2, :]
+        out[..., 3:5, :] = np.swapaxes(F[..., :, :2], -1, -2) @ self.X2
+        return out
+
+    def _jac_direct(self, F, lin):
+        """(..., 9, N): d g / d vec(F) / 2 = (F x1)_a x1_b [a < 2] + x2_a (F^T x2)_b [b < 2]."""
+        Q = np.zeros(lin.shape[:-2] + (1, 3, lin.shape[-1]))
+        Q[..., 0, :2, :] = lin[..., 3:5, :]
+        dg = self.X2[:, None, :] * Q
+        dg[..., :2, :, :] += lin[..., 1:3, None, :] * self.X1
+        return dg.reshape(lin.shape[:-2] + (9, -1))
+
+    @staticmethod
+    def _compute(lin):
+        e, P = lin[0], lin[1:5]
+        g = np.einsum("ij,ij->j", P, P)
+        return e, g, lin
 
     def residuals(self, F: np.ndarray) -> np.ndarray:
-        e, g, _, _ = self._parts(F)
+        e, g, _ = self._parts(F)
         return e / np.sqrt(g)
 
     def linearize(self, F: np.ndarray):
-        e, g, P, Q = self._parts(F)
+        e, g, lin = self._parts(F)
         N = len(e)
         if self._de is None:
             self._de = (self.X2[:, None, :] * self.X1[None, :, :]).reshape(9, N)
         isg = 1.0 / np.sqrt(g)
-        # d g / d F_ab / 2 = (F x1)_a x1_b [a < 2] + x2_a (F^T x2)_b [b < 2]
-        dg = self.X2[:, None, :] * Q[None, :, :]
-        dg += P[:, None, :] * self.X1[None, :, :]
         J = self._de * isg
-        J -= (e * isg / g) * dg.reshape(9, N)
+        J -= (e * isg / g) * self._jac_lin(F, lin)
         return e * isg, J
 
 
-class HomographyTerm:
+class HomographyTerm(_LinearMaps):
     """The homography residuals of a fixed point set (see :class:`EpipolarTerm`): r as (2, N) (row 0
     the first whitened component of every point, row 1 the second), J = d r / d vec(H) as (2, 9, N)."""
 
-    def __init__(self, x1: np.ndarray, x2: np.ndarray):
+    def __init__(self, x1: np.ndarray, x2: np.ndarray, precompute=None):
         N = len(x1)
         self.X1 = np.ones((3, N))
         self.X1[:2] = np.asarray(x1, dtype=float).T
-        self.X = self.X1[:2]
         self.u = np.array(x2[:, 0], dtype=float)
         self.v = np.array(x2[:, 1], dtype=float)
-        self._basis = None  # (5, 9, N): d e1, d e2, d a / 2, d b, d c / 2 by vec(H)
+        # d e1 and d e2 by vec(H), which do not depend on H: e1 = v h3 - h2, e2 = h1 - u h3
+        self._de = np.zeros((2, 9, N))
+        self._de[0, 3:6], self._de[0, 6:9] = -self.X1, self.v * self.X1
+        self._de[1, 0:3], self._de[1, 6:9] = self.X1, -self.u * self.X1
+        self._setup(N, precompute)
 
-    def _parts(self, H):
-        h1, h2, h3 = H @ self.X1  # H x1
+    def _res_direct(self, H):
+        """(..., 7, N) for H (..., 3, 3): e1, e2 (the first two rows of [x2]_x H x1), p1, p2, q1, q2
+        and h3, where J_i = d eps / d (x, y, u, v) has rows (p1, p2, 0, h3) and (q1, q2, -h3, 0)."""
         u, v = self.u, self.v
-        e1 = v * h3 - h2  # first two rows of [x2]_x H x1
-        e2 = h1 - u * h3
-        # J_i = d eps / d (x, y, u, v): rows (p1, p2, 0, h3) and (q1, q2, -h3, 0); P = (p1, p2)
-        c2 = H[2, :2, None]
-        P = v * c2
-        P -= H[1, :2, None]
-        Q = H[0, :2, None] - u * c2
+        out = np.empty(H.shape[:-2] + (7, len(u)))
+        h = H @ self.X1
+        h1, h2, h3 = h[..., 0, :], h[..., 1, :], h[..., 2, :]
+        out[..., 0, :] = v * h3 - h2
+        out[..., 1, :] = h1 - u * h3
+        c2 = H[..., 2, :2, None]
+        np.subtract(v * c2, H[..., 1, :2, None], out=out[..., 2:4, :])
+        np.subtract(H[..., 0, :2, None], u * c2, out=out[..., 4:6, :])
+        out[..., 6, :] = h3
+        return out
+
+    def _jac_direct(self, H, lin):
+        """(..., 3, 9, N): d a / 2, d b and d c / 2 by vec(H), a, b, c the entries of J_i J_i^T:
+        d a / 2: H2* (-P, 0), H3* (v P + h3 X, h3);  d b: H1* (P, 0), H2* (-Q, 0), H3* (v Q - u P, 0);
+        d c / 2: H1* (Q, 0), H3* (h3 X - u Q, h3), with P = (p1, p2), Q = (q1, q2), X = (x, y)."""
+        u, v = self.u, self.v
+        P, Q, h3 = lin[..., 2:4, :], lin[..., 4:6, :], lin[..., 6, :]
+        h3X = h3[..., None, :] * self.X1[:2]
+        B = np.zeros(lin.shape[:-2] + (3, 9, len(u)))
+        B[..., 0, 3:5, :] = -P
+        B[..., 0, 6:8, :] = v * P + h3X
+        B[..., 0, 8, :] = h3
+        B[..., 1, 0:2, :] = P
+        B[..., 1, 3:5, :] = -Q
+        B[..., 1, 6:8, :] = v * Q - u * P
+        B[..., 2, 0:2, :] = Q
+        B[..., 2, 6:8, :] = h3X - u * Q
+        B[..., 2, 8, :] = h3
+        return B
+
+    @staticmethod
+    def _compute(lin):
+        e1, e2, P, Q, h3 = lin[0], lin[1], lin[2:4], lin[4:6], lin[6]
         hh = h3 * h3
         a = np.einsum("ij,ij->j", P, P) + hh
         b = np.einsum("ij,ij->j", P, Q)
         c = np.einsum("ij,ij->j", Q, Q) + hh
         ba = b / a
-        d = c - b * ba  # Schur complement: L = [[sqrt(a), 0], [b / sqrt(a), sqrt(d)]]
+        d = c - b * ba  # Schur complement: L = [[sqrt(a), 0], [b / sqrt(a), sqrt(d)]], L L^T = J J^T
         w = e2 - ba * e1
-        return e1, h3, P, Q, a, ba, d, w
+        return e1, a, ba, d, w, lin
 
     def residuals(self, H: np.ndarray) -> np.ndarray:
-        e1, _, _, _, a, _, d, w = self._parts(H)
+        e1, a, _, d, w, _ = self._parts(H)
         r = np.empty((2, len(e1)))
         np.divide(e1, np.sqrt(a), out=r[0])
         np.divide(w, np.sqrt(d), out=r[1])
         return r
 
     def linearize(self, H: np.ndarray):
-        e1, h3, P, Q, a, ba, d, w = self._parts(H)
+        e1, a, ba, d, w, lin = self._parts(H)
         N = len(e1)
-        u, v, X = self.u, self.v, self.X
-        B = self._basis
-        if B is None:  # the parts that do not depend on H; the zero blocks stay zero
-            B = self._basis = np.zeros((5, 9, N))
-            B[0, 3:6], B[0, 6:9] = -self.X1, v * self.X1  # d e1
-            B[1, 0:3], B[1, 6:9] = self.X1, -u * self.X1  # d e2
-        h3X = h3 * X
-        # d a / 2: H2* (-P, 0), H3* (v P + h3 X, h3);  d b: H1* (P, 0), H2* (-Q, 0), H3* (v Q - u P, 0);
-        # d c / 2: H1* (Q, 0), H3* (h3 X - u Q, h3)
-        np.negative(P, out=B[2, 3:5])
-        np.multiply(v, P, out=B[2, 6:8])
-        B[2, 6:8] += h3X
-        B[2, 8] = h3
-        B[3, 0:2] = P
-        np.negative(Q, out=B[3, 3:5])
-        np.multiply(v, Q, out=B[3, 6:8])
-        B[3, 6:8] -= u * P
-        B[4, 0:2] = Q
-        np.multiply(u, Q, out=B[4, 6:8])
-        np.subtract(h3X, B[4, 6:8], out=B[4, 6:8])
-        B[4, 8] = h3
-        # r1 = e1 / sqrt(a);  r2 = w / sqrt(d), w = e2 - (b/a) e1, d = c - b^2/a, so
-        #   d r1 = A1 de1 + B1 da,   d r2 = C2 de2 + C1 de1 + Cb db + Ca da + Cc dc
+        Da, Db, Dc = self._jac_lin(H, lin)  # d a / 2, d b, d c / 2
+        De1, De2 = self._de
+        # r1 = e1 / sqrt(a), r2 = w / sqrt(d) with w = e2 - (b/a) e1, d = c - b^2/a. Differentiating,
+        #   d r1 = (de1 - (e1/a) da/2) / sqrt(a) = K1 / sqrt(a)
+        #   d r2 = (de2 - (b/a) K1 - t (db - (b/a) da/2) + m dc/2) / sqrt(d),  m = -w/d, t = e1/a + m b/a
         isa = 1.0 / np.sqrt(a)
         g = 1.0 / np.sqrt(d)
         e1a = e1 / a
         r = np.empty((2, N))
         np.multiply(e1, isa, out=r[0])
         np.multiply(w, g, out=r[1])
-        dl2 = -w * g / d  # 2 dl
+        m = -w / d
+        t = e1a + m * ba
         J = np.empty((2, 9, N))
-        np.multiply(B[0], isa, out=J[0])
-        J[0] -= (e1a * isa) * B[2]  # 2 B1 times d a / 2
-        np.multiply(B[1], g, out=J[1])
-        J[1] -= (g * ba) * B[0]
-        J[1] -= (g * e1a + dl2 * ba) * B[3]
-        J[1] += (2.0 * g * e1a * ba + dl2 * ba * ba) * B[2]
-        J[1] += dl2 * B[4]
+        K1 = De1 - e1a * Da
+        np.multiply(K1, isa, out=J[0])
+        K2 = Db - ba * Da
+        K2 *= t
+        K2 += ba * K1
+        np.subtract(De2, K2, out=J[1])
+        J[1] += m * Dc
+        J[1] *= g
         return r, J
 
 
 def epipolar_residuals(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian: bool = False):
     """Signed Sampson residuals (N,) of x2^T F x1 = 0, and optionally d r / d vec(F), (N, 9)."""
-    term = EpipolarTerm(x1, x2)
+    term = EpipolarTerm(x1, x2, precompute=False)  # one evaluation: the maps would not pay off
     if not jacobian:
         return term.residuals(F)
     r, J = term.linearize(F)
@@ -159,7 +230,7 @@ def epipolar_residuals(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian: 
 
 def homography_residuals(H: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian: bool = False):
     """Whitened Sampson residuals (N, 2) of x2 ~ H x1, and optionally d r / d vec(H), (N, 2, 9)."""
-    term = HomographyTerm(x1, x2)
+    term = HomographyTerm(x1, x2, precompute=False)
     if not jacobian:
         return term.residuals(H).T
     r, J = term.linearize(H)
