@@ -2,7 +2,14 @@ import numpy as np
 import pytest
 
 from fhgraph.geometry import common_scale_transforms, to_homogeneous
-from fhgraph.geometry.sampson import epipolar_residuals, homography_residuals, sampson_F, sampson_H
+from fhgraph.geometry.sampson import (
+    EpipolarTerm,
+    HomographyTerm,
+    epipolar_residuals,
+    homography_residuals,
+    sampson_F,
+    sampson_H,
+)
 
 
 def central(fun, M, eps=1e-7):
@@ -28,6 +35,31 @@ def test_homography_jacobian_matches_central_differences(rng):
     _, J = homography_residuals(H, x1, x2, jacobian=True)
     Jn = central(lambda M: homography_residuals(M, x1, x2), H)
     np.testing.assert_allclose(J, Jn, rtol=1e-6, atol=1e-7)
+
+
+def _term_jacobian(term, M):
+    r, J = term.linearize(M)
+    return (r, J.T) if J.ndim == 2 else (r.T, J.transpose(2, 0, 1))  # to the functions' layout
+
+
+@pytest.mark.parametrize("precompute", [True, False])
+@pytest.mark.parametrize("kind", ["F", "H"])
+def test_terms_match_central_differences_with_and_without_precomputed_maps(rng, kind, precompute):
+    """Both evaluation paths of the factors' terms: residuals and Jacobians against central differences,
+    and evaluations at other matrices in between must not leak into the result (the reuse cache)."""
+    M = rng.normal(size=(3, 3)) + (3 * np.eye(3) if kind == "H" else 0)
+    x1, x2 = rng.normal(size=(25, 2)), rng.normal(size=(25, 2))
+    Term, fun = (EpipolarTerm, epipolar_residuals) if kind == "F" else (HomographyTerm, homography_residuals)
+    term = Term(x1, x2, precompute=precompute)
+    other = M + rng.normal(size=(3, 3))
+    term.residuals(other)
+    r, J = _term_jacobian(term, M)
+    np.testing.assert_allclose(r, fun(M, x1, x2), rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(J, central(lambda A: fun(A, x1, x2), M), rtol=1e-6, atol=1e-7)
+    term.residuals(M)  # a cached residual at M, then the Jacobian at another matrix
+    r2, J2 = _term_jacobian(term, other)
+    np.testing.assert_allclose(J2, central(lambda A: fun(A, x1, x2), other), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(term.residuals(other).T, fun(other, x1, x2), rtol=1e-12, atol=1e-13)
 
 
 def test_epipolar_sampson_is_eq14(rng):
