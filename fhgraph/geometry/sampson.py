@@ -24,8 +24,9 @@ __all__ = ["EpipolarTerm", "HomographyTerm", "epipolar_residuals", "homography_r
 # Below this many points a term stores, for each of the 9 entries of vec(M), the quantities that are
 # linear in M (M = F or H), so that each evaluation gets all of them with one matrix product instead
 # of a dozen small numpy operations (whose fixed cost dominates at small N). Memory: about 1 kB (F) and
-# 2.5 kB (H) per point. Above it they are computed directly (the same formulas, one pass).
-PRECOMPUTE_MAX_POINTS = 4096
+# 2.5 kB (H) per point, so at most 2.5 MB per factor. Above it they are computed directly (the same
+# formulas; at such N the fixed cost per operation no longer matters).
+PRECOMPUTE_MAX_POINTS = 1024
 _UNIT = np.eye(9).reshape(9, 3, 3)
 
 
