@@ -71,10 +71,12 @@ class PlaneDetectionOptions:
             assign-and-refit rounds of the final assignment.
         compatible: draw 3-point homographies compatible with F (H&Z Result 13.6) when an F is given
             or estimated; False: plain 4-point DLT samples (the epipolar outlier test still applies).
-        refit: how a plane is refitted to its inliers: "compatible" (H = A - e2 v^T, the 3 parameters
-            v fitted by Gauss-Newton on the Sampson errors (15) with F held fixed; only with an F and
-            ``compatible``) or "dlt" (the normalized DLT, 8 parameters). Compatible refits keep a
-            plane from growing into points that no plane consistent with F explains.
+        refit: how a plane is refitted to its inliers: "dlt" (the normalized DLT, 8 parameters) or
+            "compatible" (H = A - e2 v^T, the 3 parameters v fitted by Gauss-Newton on the Sampson
+            errors (15) with F held fixed; only with an F and ``compatible``). Compatible refits
+            inherit the errors of the robust F; on AdelaideRMF-H (19 scenes, sigma 1 px, 5 runs) DLT
+            refits gave a mean misclassification of 5.3% against 6.4% (energy labelling) and 6.9%
+            against 8.0% (nearest-plane labelling). Samples are compatible either way.
         estimate_F: when ``F`` is not given, estimate it robustly (OpenCV USAC, then Sampson
             refinement) to reject points that are outliers of the epipolar geometry and to draw
             compatible samples. False: no F at all (4-point samples, no epipolar outlier test).
@@ -100,6 +102,18 @@ class PlaneDetectionOptions:
             the planes). Measured on 8 synthetic scenes (3 planes of 60, 60 off, 30% outliers, sigma 1):
             misclassification 11.9% (chi2) vs 21.6% (gric), F error (18) 0.308 vs 0.294 px.
         reassignment_rounds: most refine-and-reassign rounds of ``estimate(labels=None)``.
+        labelling: the final assignment of matches to the planes found (step 4 of
+            :func:`detect_planes`): "energy" (PEARL, see :mod:`fhgraph._labelling`: the Sampson
+            errors, a smoothness term between neighbouring matches and a cost per plane, minimized by
+            alpha-expansion over the planes found and more candidates from local samples) or
+            "nearest" (each match to the plane of least Sampson error below t_H, planes refitted,
+            repeated; no spatial term).
+        smoothness: lambda of the energy, the cost (in units of S_H / sigma^2) of two matches that
+            are close in (x1, x2) taking different labels.
+        neighbours: k of the k-nearest-neighbour graph of the smoothness term.
+        label_cost: beta of the energy, the cost of one plane (in units of S_H / sigma^2).
+        local_samples: candidate homographies drawn from neighbourhoods (3 matches among the
+            ``neighbours`` nearest of a random match, compatible with F) for the energy labelling.
     """
 
     max_iterations: int = 2000
@@ -111,10 +125,15 @@ class PlaneDetectionOptions:
     F_max_iterations: int = 10_000
     F_refinement_rounds: int = 2
     min_width: float = 3.0
-    refit: str = "compatible"
+    refit: str = "dlt"
     max_nfa: float | None = 1.0
     assignment: str = "chi2"
     reassignment_rounds: int = 5
+    labelling: str = "energy"
+    smoothness: float = 1.0
+    neighbours: int = 10
+    label_cost: float = 40.0
+    local_samples: int = 300
 
     def __post_init__(self):
         for name, low in (("max_iterations", 1), ("batch_size", 1), ("refinement_rounds", 0),
@@ -128,6 +147,15 @@ class PlaneDetectionOptions:
         chk.check_choice(self.F_method, "F_method", F_METHODS)
         chk.check_choice(self.refit, "refit", REFITS)
         chk.check_choice(self.assignment, "assignment", ("chi2", "gric"))
+        chk.check_choice(self.labelling, "labelling", ("energy", "nearest"))
+        for name in ("smoothness", "label_cost"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, numbers.Real) or not (np.isfinite(val) and val >= 0):
+                raise ValueError(f"{name}: expected a finite number >= 0, got {val!r}")
+        for name, low in (("neighbours", 1), ("local_samples", 0)):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < low:
+                raise ValueError(f"{name}: expected an integer >= {low}, got {val!r}")
         w = self.min_width
         if isinstance(w, bool) or not isinstance(w, numbers.Real) or not (np.isfinite(w) and w >= 0):
             raise ValueError(f"min_width: expected a finite number >= 0 (units of sigma), got {w!r}")
@@ -522,9 +550,16 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
        labelled unless they are (nearly) collinear (``options.min_width``), in which case they are
        put on no plane. The search stops at the first plane not accepted, or after ``max_planes``.
     4. Final assignment (sequential extraction gives points near the meeting line of two planes to
-       whichever came first): every epipolar inlier goes to the plane of least Sampson error (15) if
-       that is below t_H, else to no plane; planes are refitted; repeated until nothing changes.
-       Planes left with fewer than ``min_points`` points are dropped.
+       whichever came first, and can merge neighbouring planes into one): every epipolar inlier goes
+       to the plane of least Sampson error (15) if that is below t_H, else to no plane; planes are
+       refitted; repeated until nothing changes. Then, with ``options.labelling="energy"`` (the
+       default), the labels are refined by minimizing an energy (PEARL, :mod:`fhgraph._labelling`):
+       the Sampson errors S_H / sigma^2 of the matches (capped at 5 chi2_2(level); chi2_2(level) for
+       "no plane"), a Potts term between neighbouring matches in (x1, x2) (``options.smoothness``,
+       ``options.neighbours``) and a cost per plane (``options.label_cost``), by alpha-expansion
+       over the planes found and up to 60 more candidates from local samples
+       (``options.local_samples``), refitting the planes until the energy stops decreasing. Planes
+       left with fewer than ``min_points`` points, or whose points are collinear, are dropped.
 
     Args:
         x1, x2: (N, 2) pixel coordinates in views 1 and 2 (row i of one matches row i of the other;
@@ -587,9 +622,114 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
     if Fn is not None and opts.compatible:
         e2 = left_null_vector(Fn)
         A = skew(e2) @ Fn
-    found = _reassign(planes, X1, x2n, F_ok, t_H * s * s, min_points, width * s, opts.refinement_rounds,
-                      lambda m: _fit_plane(X1[m], x2n[m], A, e2, opts.refit))
+    def fit(m):
+        return _fit_plane(X1[m], x2n[m], A, e2, opts.refit) if m.sum() >= 4 else None
+
+    found = _reassign(planes, X1, x2n, F_ok, t_H * s * s, min_points, width * s, opts.refinement_rounds, fit)
+    if opts.labelling == "energy" and F_ok.sum() >= 3:
+        found = _energy_labels(found, X1, x2n, np.column_stack([x1, x2]), F_ok, sigma * s, t_H / sigma**2,
+                               A, e2, fit, min_points, width * s, max_planes, opts, gen,
+                               lambda idx: _PlaneSearch(X1[idx], x2n[idx], t_H * s * s, Fn, opts, confidence, gen))
     return _renumber(found, [int((found == k).sum()) for k in range(int(found.max()) + 1)])
+
+
+#: most local candidates kept for the energy labelling (the best by inlier count, distinct inlier sets)
+_MAX_LOCAL = 60
+
+
+def _local_hypotheses(X1, x2n, F_ok, A, e2, Z, gen, m: int, k: int) -> np.ndarray:
+    """Up to m homographies (K, 3, 3): each through a random epipolar inlier and 2 of its k nearest
+    epipolar inliers in (x1, x2), compatible with F when A, e2 are given (else 4-point DLT)."""
+    from scipy.spatial import cKDTree
+
+    idx = np.flatnonzero(F_ok)
+    s = 3 if A is not None else 4
+    k = min(k, len(idx) - 1)
+    if m == 0 or k < s - 1:
+        return np.zeros((0, 3, 3))
+    _, nb = cKDTree(Z[idx]).query(Z[idx], k + 1)
+    seeds = gen.integers(0, len(idx), m)
+    pick = np.argsort(gen.random((m, k)), axis=1)[:, :s - 1] + 1  # column 0 is the seed itself
+    samples = idx[np.column_stack([seeds, nb[seeds[:, None], pick]])]
+    X2 = np.column_stack([x2n, np.ones(len(x2n))])
+    H, ok = _compatible_batch(A, e2, X1[samples], X2[samples]) if A is not None else \
+        _dlt4_batch(X1[samples], X2[samples])
+    return H[ok]
+
+
+def _energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_points, width, max_planes,
+                   opts, gen, search):
+    """Step 4 by energy minimization (:mod:`fhgraph._labelling`), from the labels ``found``.
+
+    ``search(idx)`` gives the :class:`_PlaneSearch` of a pool of matches, for the a-contrario test
+    that every plane of the result must pass (as in the sequential search: a plane whose support
+    could be a chance alignment of points off the planes is dissolved)."""
+    from . import _labelling
+
+    t = chi2_2 * sigma_n**2
+    Hs, init = [], np.full(len(X1), -1, dtype=np.int64)
+    for k in range(int(found.max()) + 1):
+        H = fit(found == k)
+        if H is not None:
+            init[found == k] = len(Hs)
+            Hs.append(H)
+    # local candidates: those with enough inliers and an inlier set unlike those of better ones, refitted
+    loc = _local_hypotheses(X1, x2n, F_ok, A, e2, Z, gen, opts.local_samples, opts.neighbours)
+    if len(loc):
+        inl = (_sampson_H_batch(loc, X1, x2n) < t) & F_ok
+        count = inl.sum(axis=1)
+        kept: list[int] = []
+        for i in np.argsort(-count, kind="stable"):
+            if count[i] < min_points or len(kept) >= _MAX_LOCAL:
+                break
+            if any((inl[i] & inl[j]).sum() > 0.8 * (inl[i] | inl[j]).sum() for j in kept):
+                continue  # nearly the inlier set of a better candidate (Jaccard index)
+            kept.append(int(i))
+            H = fit(inl[i])
+            if H is not None:
+                Hs.append(H)
+    if not Hs:
+        return found
+    cap = 5.0 * chi2_2
+
+    def data(H_list):
+        D = _sampson_H_batch(np.stack(H_list), X1, x2n) / sigma_n**2
+        D[(D >= chi2_2) | ~F_ok] = cap  # a plane only for matches that pass its inlier test
+        return np.vstack([D, np.full((1, len(X1)), chi2_2)])
+
+    ei, ej, w = _labelling.neighbour_graph(Z, opts.neighbours, opts.smoothness)
+    labels, Hs = _labelling.minimize(data, fit, Hs, init, ei, ej, w, opts.label_cost, gen)
+    # planes too small, lines of points, chance alignments and beyond max_planes (the smallest) join
+    # no plane
+    ids = [k for k in np.unique(labels[labels >= 0])
+           if (labels == k).sum() >= min_points
+           and min(_spread(X1[labels == k, :2]), _spread(x2n[labels == k])) > width]
+    ids.sort(key=lambda k: -int((labels == k).sum()))
+    if opts.max_nfa is not None:
+        # the homographies here are fitted to the very matches tested, which favours them: the bound
+        # is a hundred times stricter than that of the sequential search (measured on synthetic scenes
+        # with points off the planes: chance planes of 12 such points otherwise pass)
+        limit = math.log10(opts.max_nfa) - 2.0
+        kept = []
+        for k in ids:
+            idx = np.flatnonzero(F_ok & ((labels == k) | (labels < 0)))
+            pool = search(idx)
+            # tested with the homography compatible with F through the plane's matches (3 parameters;
+            # a DLT refit, 8 parameters, fits a handful of points off the planes too well to tell)
+            H = _compatible_fit(A, e2, X1[labels == k], x2n[labels == k]) if A is not None else None
+            H = Hs[k] if H is None else H
+            inl = _sampson_H_batch(H[None], pool.X1, pool.x2)[0] < pool.t
+            if _log10_nfa(pool, H, inl) <= limit:
+                kept.append(k)
+            else:
+                labels[labels == k] = -1
+        ids = kept
+    if max_planes is not None:
+        ids = ids[:max_planes]
+    out = np.full(len(X1), -1, dtype=np.int64)
+    for n, k in enumerate(ids):
+        out[labels == k] = n
+    return out
 
 
 def _reassign(planes, X1, x2n, F_ok, t, min_points, width, rounds, fit):

@@ -291,8 +291,36 @@ def test_bad_options_name_the_field():
         PlaneDetectionOptions(min_width=-1.0)
     with pytest.raises(ValueError, match="max_nfa"):
         PlaneDetectionOptions(max_nfa=0.0)
+    with pytest.raises(ValueError, match="labelling"):
+        PlaneDetectionOptions(labelling="graphcut")
+    for name, bad in (("smoothness", -1.0), ("smoothness", float("nan")), ("label_cost", float("inf")),
+                      ("label_cost", True), ("neighbours", 0), ("neighbours", 2.5), ("local_samples", -1)):
+        with pytest.raises(ValueError, match=name):
+            PlaneDetectionOptions(**{name: bad})
     opts = PlaneDetectionOptions(max_iterations=500)
     assert dataclasses.replace(opts, batch_size=50).max_iterations == 500
+
+
+def test_energy_labelling_beats_nearest_plane_labelling_on_average():
+    """Over 14 scenes with points off the planes and 25% outliers (measured: 6.6% against 7.5%; single
+    scenes go either way, where crossing planes share points within the noise)."""
+    energy, nearest = [], []
+    for seed in WELL_POSED_SEEDS + list(range(20, 30)):
+        sc, x1, x2, true = scene_with_outliers(seed, sigma=1.0, fraction=0.25)
+        energy.append(misclassification(detect_planes(x1, x2, sigma=1.0, rng=seed), true))
+        nearest.append(misclassification(
+            detect_planes(x1, x2, sigma=1.0, rng=seed, options={"labelling": "nearest"}), true))
+    assert np.mean(energy) < np.mean(nearest)
+
+
+def test_energy_labelling_without_local_samples_or_with_one_neighbour_still_works():
+    sc, x1, x2, true = scene_with_outliers(3, sigma=1.0, fraction=0.25)
+    for opts in ({"local_samples": 0}, {"neighbours": 1}):
+        labels = detect_planes(x1, x2, sigma=1.0, rng=3, options=opts)
+        assert misclassification(labels, true) < 0.06
+    # without the smoothness term a chance plane of points off the planes can pass: valid labels only
+    labels = detect_planes(x1, x2, sigma=1.0, rng=3, options={"smoothness": 0.0})
+    assert labels.shape == (len(x1),) and labels.min() >= -1
 
 
 def test_verify_labels_bad_input():

@@ -1,0 +1,69 @@
+"""The energy labelling of fhgraph._labelling: exact alpha-expansion moves, descent, the graph."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from fhgraph import _labelling as lab
+
+
+def random_problem(rng, n=9, labels=3, p_edge=0.4):
+    D = rng.uniform(0.0, 5.0, (labels, n))
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if rng.random() < p_edge]
+    ei = np.array([p[0] for p in pairs], dtype=np.int64)
+    ej = np.array([p[1] for p in pairs], dtype=np.int64)
+    w = rng.uniform(0.0, 3.0, len(pairs))
+    return D, ei, ej, w
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_alpha_expansion_is_the_best_move_by_brute_force(seed):
+    """The min-cut move equals the best of all 2^n expansion moves (data + Potts smoothness)."""
+    rng = np.random.default_rng(seed)
+    D, ei, ej, w = random_problem(rng)
+    n = D.shape[1]
+    current = rng.integers(0, D.shape[0], n)
+    alpha = int(rng.integers(0, D.shape[0]))
+    move = lab.alpha_expansion(current, alpha, D, ei, ej, w)
+    assert set(np.flatnonzero(move != current)) <= set(np.flatnonzero(move == alpha))
+    best = np.inf
+    for bits in itertools.product([0, 1], repeat=n):
+        cand = np.where(np.array(bits, bool), alpha, current)
+        best = min(best, lab.energy(cand, D, ei, ej, w, 0.0, -1))
+    assert lab.energy(move, D, ei, ej, w, 0.0, -1) == pytest.approx(best, abs=1e-3)
+
+
+def test_minimize_never_raises_the_energy_and_reaches_a_fixed_point():
+    rng = np.random.default_rng(3)
+    D, ei, ej, w = random_problem(rng, n=40, labels=5, p_edge=0.1)
+    free = D.shape[0] - 1
+
+    def data(Hs):
+        return D
+
+    init = np.full(D.shape[1], -1)
+    e0 = lab.energy(np.full(D.shape[1], free), D, ei, ej, w, 2.0, free)
+    out, _ = lab.minimize(data, lambda m: None, [None] * free, init, ei, ej, w, 2.0, rng)
+    L = np.where(out < 0, free, out)
+    e1 = lab.energy(L, D, ei, ej, w, 2.0, free)
+    assert e1 <= e0
+    for alpha in range(D.shape[0]):  # no single expansion lowers it further (without new label costs)
+        move = lab.alpha_expansion(L, alpha, D, ei, ej, w)
+        assert lab.energy(move, D, ei, ej, w, 2.0, free) >= e1 - 1e-3 or alpha not in L
+
+
+def test_neighbour_graph_edges_are_unique_symmetric_pairs_with_bounded_weights():
+    rng = np.random.default_rng(0)
+    Z = rng.normal(size=(60, 4))
+    i, j, w = lab.neighbour_graph(Z, 5, 2.0)
+    assert np.all(i < j)
+    assert len(set(zip(i.tolist(), j.tolist()))) == len(i)
+    assert np.all((w > 0) & (w <= 2.0))
+    # every point is joined to its nearest neighbour
+    d = np.linalg.norm(Z[:, None] - Z[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    nn = d.argmin(axis=1)
+    pairs = set(zip(i.tolist(), j.tolist()))
+    assert all((min(a, b), max(a, b)) in pairs for a, b in enumerate(nn))
+    assert len(lab.neighbour_graph(Z, 5, 0.0)[0]) == 0
