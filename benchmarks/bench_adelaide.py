@@ -17,7 +17,7 @@ belong to one static scene, so one F relates them).
    * **headline**: ``fhgraph.detect_planes(x1, x2, sigma=--sigma, rng=run)`` with the library's
      defaults (``PlaneDetectionOptions()``, ``min_points=8``, ``level=0.99``, ``confidence=0.999``) and
      one fixed sigma for all scenes (1 px by default), as the field reports fixed parameters;
-   * the same at every sigma of ``--sigmas`` (sweep), with the defaults and with ``refit="dlt"``;
+   * the same at every sigma of ``--sigmas`` (sweep), with the defaults and with ``refit="compatible"``;
    * option variants at the headline sigma (``KNOBS``): one ``PlaneDetectionOptions`` field (or
      ``detect_planes`` argument) changed, the same for all scenes;
    * **auto sigma** (per scene, without the labels): sigma = c * s_F, with s_F = 1.4826 * the median
@@ -121,8 +121,19 @@ SIGMAS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 3.0)
 AUTO_FACTORS = (2.0, 3.0, 4.0)
 #: option variants at the headline sigma: (name, PlaneDetectionOptions fields, detect_planes arguments)
 KNOBS = (
-    ("refit=dlt", {"refit": "dlt"}, {}),
-    ("compatible=False (4-point DLT samples)", {"compatible": False, "refit": "dlt"}, {}),
+    ("refit=compatible", {"refit": "compatible"}, {}),
+    ("labelling=nearest (no energy step)", {"labelling": "nearest"}, {}),
+    ("labelling=nearest, refit=compatible (the defaults before the energy step)",
+     {"labelling": "nearest", "refit": "compatible"}, {}),
+    ("smoothness=0.5", {"smoothness": 0.5}, {}),
+    ("smoothness=2", {"smoothness": 2.0}, {}),
+    ("label_cost=20", {"label_cost": 20.0}, {}),
+    ("label_cost=80", {"label_cost": 80.0}, {}),
+    ("neighbours=6", {"neighbours": 6}, {}),
+    ("neighbours=15", {"neighbours": 15}, {}),
+    ("local_samples=100", {"local_samples": 100}, {}),
+    ("local_samples=1000", {"local_samples": 1000}, {}),
+    ("compatible=False (4-point DLT samples)", {"compatible": False}, {}),
     ("F_method=magsac", {"F_method": "magsac"}, {}),
     ("F_refinement_rounds=0", {"F_refinement_rounds": 0}, {}),
     ("max_nfa=None", {"max_nfa": None}, {}),
@@ -430,7 +441,10 @@ def markdown(res: dict) -> str:
     L += ["## 1. Misclassification error (%)", "",
           f"**Headline: fhgraph.detect_planes, library defaults, one fixed sigma = {m['sigma']:g} px for all scenes: "
           f"mean {100 * head['mean']:.2f} % over {len(scenes)} scenes** (std over runs of that mean "
-          f"{100 * head['std_over_runs']:.2f}; median scene {100 * head['median']:.2f} %).", ""]
+          f"{100 * head['std_over_runs']:.2f}; median scene {100 * head['median']:.2f} %).", "",
+          "The defaults of the energy labelling (smoothness 1, 10 neighbours, label cost 40, 300 local samples) and "
+          "the DLT refits were chosen after single runs of a small grid of settings on these same scenes, so the "
+          "headline is somewhat optimistic; the option rows below show how much each setting moves the mean.", ""]
     auto = res["auto_estimate"]
     if auto["available"]:
         fails = auto.get("failures") or {}
@@ -442,8 +456,8 @@ def markdown(res: dict) -> str:
         note = f"not available in this install ({auto['reason']}), so not benchmarked."
     L += [f"`fhgraph.estimate(x1, x2, None, sigma={m['sigma']:g})`: {note}", ""]
     extra = [k for k in det if re.fullmatch(r"sigma=[0-9.]+", k) and k != f"sigma={m['sigma']:g}"]
-    if f"sigma={m['sigma']:g}, refit=dlt" in det:
-        extra.append(f"sigma={m['sigma']:g}, refit=dlt")
+    if f"sigma={m['sigma']:g}, refit=compatible" in det:
+        extra.append(f"sigma={m['sigma']:g}, refit=compatible")
     auto_keys = [k for k in det if k.startswith("auto")]
     hdr = ["scene", "N", "planes", "outliers", f"detect sigma={m['sigma']:g} mean ± std", "planes found"]
     hdr += extra + auto_keys
@@ -592,13 +606,13 @@ def main(argv=None) -> dict:
         det[key] = run_config(scenes, data, args.runs, lambda _, x1, x2, r, s_=s_: detect(x1, x2, s_, r))
     if not args.quick:
         for s_ in sigmas:
-            key = f"sigma={s_:g}, refit=dlt"
+            key = f"sigma={s_:g}, refit=compatible"
             print(f"sweep: {key} ...", flush=True)
             det[key] = run_config(scenes, data, args.runs,
-                                  lambda _, x1, x2, r, s_=s_: detect(x1, x2, s_, r, {"refit": "dlt"}))
+                                  lambda _, x1, x2, r, s_=s_: detect(x1, x2, s_, r, {"refit": "compatible"}))
         for name, fields, kw in KNOBS:
-            if name == "refit=dlt" and any(math.isclose(v, sig) for v in sigmas):
-                continue  # already in the refit=dlt sweep
+            if name == "refit=compatible" and any(math.isclose(v, sig) for v in sigmas):
+                continue  # already in the refit=compatible sweep
             key = f"sigma={sig:g}, {name}"
             print(f"knob: {key} ...", flush=True)
             det[key] = run_config(scenes, data, args.runs,

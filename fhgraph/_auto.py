@@ -4,17 +4,20 @@
    sqrt(sigma^2 chi2_1(level)) px, refined by Sampson LM on its inliers.
 2. Outliers: matches whose Sampson error (14) exceeds sigma^2 chi2_1(level) under F.
 3. Planes among the inliers: :func:`fhgraph.detect_planes` (3-point homographies compatible with
-   F, sequential, a-contrario test), then :func:`fhgraph.verify_labels`.
+   F, sequential, a-contrario test, then the energy labelling), then :func:`fhgraph.verify_labels`.
 4. Joint refinement on the inliers (with the caller's robust loss, if any).
 5. Re-assignment by model selection, for every match: it is an outlier if its epipolar error
-   fails the chi-square test above. Otherwise (``PlaneDetectionOptions.assignment``): "chi2", the
-   default - it goes to the plane k whose test S_H,k <= sigma^2 chi2_2(level) passes (the one with
+   fails the chi-square test above. Otherwise (``PlaneDetectionOptions.assignment``): "energy", the
+   default - the labelling energy of :func:`fhgraph.planes._energy_assignment` (Sampson errors of the
+   refined homographies, smoothness between neighbouring matches, a cost per plane); "chi2" - it
+   goes to the plane k whose test S_H,k <= sigma^2 chi2_2(level) passes (the one with
    the smallest S_H,k if several), else to no plane; "gric" - to the plane or to "no plane" with the
    smallest GRIC score (Torr 1998): S_H,k / sigma^2 + 2 ln 4 for a plane (a 2-dimensional model
    manifold in the 4-dimensional space of a match; only planes passing the test), S_F / sigma^2 +
    3 ln 4 for no plane (3-dimensional). The total score, with these per-match scores and a fixed
    cost chi2_1(level) + 3 ln 4 per outlier (the score of the worst acceptable match on no plane),
-   decides when to stop. Planes left with fewer than ``min_points`` matches are dissolved. Steps
+   decides when to stop (also for "energy", whose labels it scores by the chi2 rule's total). Planes
+   left with fewer than ``min_points`` matches are dissolved. Steps
    4-5 repeat while the labels change and the total score drops (``reassignment_rounds``, 5).
 
 The defaults: level 0.99, min_points 8.
@@ -58,7 +61,14 @@ def estimate_auto(x1, x2, *, estimate_fn, sigma: float, level: float = 0.99, min
                   rng=None, detection=None, **kwargs):
     """See the module docstring; ``estimate_fn`` is :func:`fhgraph.estimate` with labels given."""
     from .options import as_options
-    from .planes import PlaneDetectionOptions, _robust_F, detect_planes, inlier_thresholds, verify_labels
+    from .planes import (
+        PlaneDetectionOptions,
+        _robust_F,
+        detect_planes,
+        _energy_assignment,
+        inlier_thresholds,
+        verify_labels,
+    )
 
     t_F, t_H = inlier_thresholds(sigma, level)
     opts = as_options(detection, PlaneDetectionOptions)
@@ -86,7 +96,9 @@ def estimate_auto(x1, x2, *, estimate_fn, sigma: float, level: float = 0.99, min
             if best is not None:
                 break
             raise
-        new_labels, new_inl, total = _scores(r, x1, x2, sigma, t_F, t_H, rule)
+        new_labels, new_inl, total = _scores(r, x1, x2, sigma, t_F, t_H, "chi2" if rule == "energy" else rule)
+        if rule == "energy":
+            new_labels = _energy_assignment(x1, x2, r.F, r.H, labels, sigma=sigma, level=level, options=opts, rng=rng)
         if total >= best_total:
             break
         best, best_total, best_sets = r, total, (labels.copy(), inl.copy())

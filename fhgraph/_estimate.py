@@ -194,7 +194,7 @@ def _cost_terms(F, Hs, ids, x1, x2, labels):
 
 
 def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced",
-             initial=None, options=None, priors=None, robust=None, detection=None) -> TwoViewResult:
+             initial=None, options=None, priors=None, robust=None, detection=None, rng=None) -> TwoViewResult:
     """Estimate F and the homography H_k of every labelled plane from point matches.
 
     Args:
@@ -222,6 +222,8 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
             ``result.robust_cost`` is then sum_i rho(r_i) (pixels squared), reported apart.
         detection: with labels=None, a :class:`fhgraph.PlaneDetectionOptions` or dict (also
             ``level`` and ``min_points`` of the detection are taken from it when given there).
+        rng: with labels=None, the random generator of the plane detection (numpy Generator, int
+            seed, or None for seed 0, so that the default call is reproducible).
 
     Returns:
         :class:`TwoViewResult`.
@@ -241,9 +243,13 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     opts: SolverOptions = as_options(options)
     if labels is None:
         return _estimate_auto(x1, x2, method=method, sigma=sigma, parameterization=parameterization,
-                              initial=initial, options=opts, priors=priors, robust=robust, detection=detection)
+                              initial=initial, options=opts, priors=priors, robust=robust, detection=detection,
+                              rng=chk.as_rng(0 if rng is None else rng))
     if detection is not None:
         raise ValueError("detection: only used with labels=None (automatic plane and outlier detection)")
+    if rng is not None:
+        raise ValueError("rng: only used with labels=None (the plane detection is random; with labels given "
+                         "the estimate is deterministic)")
     labels = chk.check_labels(labels, len(x1))
     off, ids = _check_planes(x1, x2, labels, sigma)
     _check_determined(x1, x2, labels, ids, method)
@@ -363,7 +369,7 @@ def _irls(problem, out, robust, s, opts):
     return out, its
 
 
-def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, detection):
+def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, detection, rng):
     """labels=None: detection + joint refinement + re-assignment; full-length labels and inliers."""
     from dataclasses import replace
 
@@ -376,7 +382,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         raise ValueError("initial: not supported with labels=None")
     if method == "linear" and robust is not None:
         raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
-    r, labels, inl = estimate_auto(x1, x2, estimate_fn=estimate, sigma=sigma, detection=detection, rng=0,
+    r, labels, inl = estimate_auto(x1, x2, estimate_fn=estimate, sigma=sigma, detection=detection, rng=rng,
                                    method=method, parameterization=parameterization, options=options,
                                    priors=priors, robust=robust)
     ids = sorted(r.H)

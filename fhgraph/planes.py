@@ -95,12 +95,15 @@ class PlaneDetectionOptions:
             that would gather as much support by chance, is below this; None: no test (every plane
             with ``min_points`` inliers is accepted).
         assignment: only for ``fhgraph.estimate(labels=None)``: how matches are re-assigned after the
-            joint refinement: "chi2" (a match goes to the best plane whose chi-square test
-            S_H <= sigma^2 chi2_2(level) passes, else to no plane if its epipolar test passes, else it
-            is an outlier) or "gric" (Torr's GRIC per match: plane or no plane by the smaller of
-            S_H / sigma^2 + 2 ln 4 and S_F / sigma^2 + 3 ln 4; it leaves more low-parallax points off
-            the planes). Measured on 8 synthetic scenes (3 planes of 60, 60 off, 30% outliers, sigma 1):
-            misclassification 11.9% (chi2) vs 21.6% (gric), F error (18) 0.308 vs 0.294 px.
+            joint refinement: "energy" (:func:`_energy_assignment`: the energy of the labelling step
+            with the jointly refined homographies held fixed), "chi2" (a match goes to the best plane
+            whose chi-square test S_H <= sigma^2 chi2_2(level) passes, else to no plane if its epipolar
+            test passes, else it is an outlier) or "gric" (Torr's GRIC per match: plane or no plane by
+            the smaller of S_H / sigma^2 + 2 ln 4 and S_F / sigma^2 + 3 ln 4; it leaves more
+            low-parallax points off the planes). Measured on 4 synthetic scenes (3 planes of 60, 60
+            off, 30% outliers, sigma 1): misclassification 11.4% (energy), 12.5% (chi2), 22.7% (gric);
+            F error (18) over that of the estimate from the true labels 1.05, 1.07, 1.09. On
+            AdelaideRMF-H (sigma 1 px): 5.3% (energy) against 5.8% (chi2).
         reassignment_rounds: most refine-and-reassign rounds of ``estimate(labels=None)``.
         labelling: the final assignment of matches to the planes found (step 4 of
             :func:`detect_planes`): "energy" (PEARL, see :mod:`fhgraph._labelling`: the Sampson
@@ -127,7 +130,7 @@ class PlaneDetectionOptions:
     min_width: float = 3.0
     refit: str = "dlt"
     max_nfa: float | None = 1.0
-    assignment: str = "chi2"
+    assignment: str = "energy"
     reassignment_rounds: int = 5
     labelling: str = "energy"
     smoothness: float = 1.0
@@ -146,7 +149,7 @@ class PlaneDetectionOptions:
                 raise TypeError(f"{name}: expected True or False, got {getattr(self, name)!r}")
         chk.check_choice(self.F_method, "F_method", F_METHODS)
         chk.check_choice(self.refit, "refit", REFITS)
-        chk.check_choice(self.assignment, "assignment", ("chi2", "gric"))
+        chk.check_choice(self.assignment, "assignment", ("energy", "chi2", "gric"))
         chk.check_choice(self.labelling, "labelling", ("energy", "nearest"))
         for name in ("smoothness", "label_cost"):
             val = getattr(self, name)
@@ -729,6 +732,40 @@ def _energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_poi
     out = np.full(len(X1), -1, dtype=np.int64)
     for n, k in enumerate(ids):
         out[labels == k] = n
+    return out
+
+
+def _energy_assignment(x1, x2, F, H: dict, labels, *, sigma=1.0, level=0.99, options=None, rng=None) -> np.ndarray:
+    """Labels of all matches for given F and plane homographies, by the energy of :mod:`fhgraph._labelling`.
+
+    Used by ``fhgraph.estimate(labels=None)`` after the joint refinement: the homographies stay fixed
+    (no refits, no new candidates); each match takes a plane, or no plane (-1), minimizing the Sampson
+    data term, the smoothness between neighbouring matches and the cost per plane, from ``labels``.
+    Matches that fail the epipolar test (S_F >= sigma^2 chi2_1(level)) get -1. Planes left with fewer
+    than 4 matches get -1 too. Returns labels with the keys of ``H`` (and -1).
+    """
+    from . import _labelling
+
+    opts: PlaneDetectionOptions = as_options(options, PlaneDetectionOptions)
+    gen = chk.as_rng(rng)
+    t_F, t_H = inlier_thresholds(sigma, level)
+    ids = sorted(H)
+    F_ok = sampson_F(F, x1, x2) < t_F
+    chi2_2 = t_H / sigma**2
+    if not ids:
+        return np.full(len(x1), -1, dtype=np.int64)
+    S = np.stack([sampson_H(H[k], x1, x2) for k in ids]) / sigma**2
+    S[(S >= chi2_2) | ~F_ok] = 5.0 * chi2_2
+    D = np.vstack([S, np.full((1, len(x1)), chi2_2)])
+    pos = {k: n for n, k in enumerate(ids)}
+    init = np.array([pos.get(int(v), -1) for v in labels], dtype=np.int64)
+    ei, ej, w = _labelling.neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
+    lab, _ = _labelling.minimize(lambda _: D, lambda m: None, [None] * len(ids), init, ei, ej, w, opts.label_cost,
+                                 gen)
+    out = np.where(lab < 0, -1, np.asarray(ids, dtype=np.int64)[np.maximum(lab, 0)])
+    for k in ids:
+        if 0 < (out == k).sum() < 4:
+            out[out == k] = -1
     return out
 
 

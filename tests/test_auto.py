@@ -50,10 +50,25 @@ def test_gric_assignment_option_and_bad_options():
     a = fhgraph.estimate(x1, x2, None, sigma=1.0, detection={"assignment": "gric"})
     b = fhgraph.estimate(x1, x2, None, sigma=1.0)
     assert (a.labels >= 0).sum() < (b.labels >= 0).sum()  # GRIC leaves more points off the planes
-    with pytest.raises(ValueError, match="assignment: expected one of 'chi2', 'gric'"):
+    with pytest.raises(ValueError, match="assignment: expected one of 'energy', 'chi2', 'gric'"):
         fhgraph.estimate(x1, x2, None, detection={"assignment": "mdl"})
     with pytest.raises(ValueError, match="sigma: 'estimate' cannot be used with labels=None"):
         fhgraph.estimate(x1, x2, None, sigma="estimate")
+
+
+def test_labels_none_rng_seeds_the_detection():
+    _, x1, x2, _, _ = contaminated(2)
+    a = fhgraph.estimate(x1, x2, None, sigma=1.0, rng=7)
+    b = fhgraph.estimate(x1, x2, None, sigma=1.0, rng=np.random.default_rng(7))
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_array_equal(a.F, b.F)
+    c = fhgraph.estimate(x1, x2, None, sigma=1.0)
+    d = fhgraph.estimate(x1, x2, None, sigma=1.0, rng=0)  # the default is seed 0
+    np.testing.assert_array_equal(c.labels, d.labels)
+    with pytest.raises(TypeError, match="rng"):
+        fhgraph.estimate(x1, x2, None, rng="seed")
+    with pytest.raises(ValueError, match="rng: only used with labels=None"):
+        fhgraph.estimate(x1, x2, np.full(len(x1), -1), rng=1)
 
 
 def test_labels_none_with_too_few_matches():
