@@ -131,7 +131,8 @@ def _estimate(args) -> int:
     if args.no_planes:
         labels = -np.ones(len(x1), int)
     try:
-        r = fhgraph.estimate(x1, x2, labels, method=args.method, sigma=args.sigma)
+        r = fhgraph.estimate(x1, x2, labels, method=args.method, sigma=args.sigma,
+                             rng=args.seed if labels is None else None)
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
     doc = r.to_dict()
@@ -202,6 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--method", choices=["joint", "separate", "linear"], default="joint")
     e.add_argument("--sigma", type=float, default=1.0)
     e.add_argument("--covariance", action="store_true", help="also write the covariances")
+    e.add_argument("--seed", type=int, default=0,
+                   help="seed of the automatic plane and outlier detection (without --labels or --no-planes)")
     e.add_argument("--json", metavar="PATH", required=True)
     e.set_defaults(func=_estimate)
     d = sub.add_parser("demo", help="joint vs separate vs linear on a synthetic scene")

@@ -44,6 +44,9 @@ def test_estimate_detects_planes_without_labels(tmp_path, scene):
     out = tmp_path / "r.json"
     assert main(["estimate", str(tmp_path / "m.csv"), "--sigma", "0.5", "--json", str(out)]) == 0
     assert len(json.loads(out.read_text())["H"]) == 2
+    out2 = tmp_path / "r2.json"
+    assert main(["estimate", str(tmp_path / "m.csv"), "--sigma", "0.5", "--seed", "0", "--json", str(out2)]) == 0
+    assert json.loads(out2.read_text())["labels"] == json.loads(out.read_text())["labels"]  # the default seed is 0
 
 
 @pytest.mark.parametrize("extra,message", [
