@@ -82,7 +82,6 @@ class Model:
         self.mdim = 9 if self.full else 6
         # transposed d vec(A) / d (A or R): rows of the identity for the entries that are parameters
         self._dA_T = _EYE9T if self.full else np.ascontiguousarray(par._selection(self.j).T)
-        self._rows = [i for i in range(3) if i != self.j]
         self._rsl = (slice(1, 3), slice(0, 3, 2), slice(0, 2))[self.j]  # the rows other than j
 
     def F_keys(self) -> list[int]:
