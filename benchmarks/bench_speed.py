@@ -379,10 +379,10 @@ PHASES = [  # (label, function name, file fragment) - cumulative times of these 
     ("  LevenbergMarquardtOptimizer.optimize", "optimize", "~"),
     ("  _epipolar_error callbacks", "_epipolar_error", "factors.py"),
     ("  _homography_error callbacks", "_homography_error", "factors.py"),
-    ("    epipolar_residuals", "epipolar_residuals", "sampson.py"),
-    ("    homography_residuals", "homography_residuals", "sampson.py"),
+    ("    Sampson terms: linearize (both kinds)", "linearize", "sampson.py"),
+    ("    Sampson terms: residuals (both kinds)", "residuals", "sampson.py"),
     ("  _linear_error (gauge) callbacks", "_linear_error", "factors.py"),
-    ("_cost_terms (pixel costs, twice)", "_cost_terms", "_estimate.py"),
+    ("_cost_terms (final pixel costs)", "_cost_terms", "_estimate.py"),
 ]
 
 
