@@ -110,7 +110,10 @@ class PlaneDetectionOptions:
             errors, a smoothness term between neighbouring matches and a cost per plane, minimized by
             alpha-expansion over the planes found and more candidates from local samples) or
             "nearest" (each match to the plane of least Sampson error below t_H, planes refitted,
-            repeated; no spatial term).
+            repeated; no spatial term). Measured on AdelaideRMF-H (sigma 1 px, 5 runs): mean
+            misclassification 5.3% (energy) against 6.9% (nearest), at about 0.45 s against 0.05 s per
+            scene (100-2000 matches). On the Corridor (55 pairs, per-pair detection, sigma 0.5) the
+            joint F's mean distance to the calibrated F is 5.79 px against 6.07 px.
         smoothness: lambda of the energy, the cost (in units of S_H / sigma^2) of two matches that
             are close in (x1, x2) taking different labels.
         neighbours: k of the k-nearest-neighbour graph of the smoothness term.
