@@ -46,7 +46,7 @@ import numpy as np
 from . import _checks as chk
 from . import factors as fac
 from ._estimate import _cost_terms, estimate
-from ._solve import Status, solve
+from ._solve import SolveOutput, Status, solve
 from .geometry import left_null_vector, normalize_matrix, normalize_vector
 from .options import as_options
 from .result import TwoViewResult
@@ -258,7 +258,13 @@ class ViewGraph:
             self._add_links(lg, pairs, index, singles, links, min_transfer_angle, skipped)
         graph = lg.graph()
         initial = lg.values()
-        out = solve(graph, initial, opts)
+        if not lg.composition and not lg.transfer and weighting == "none":
+            # nothing couples the pairs and nothing reweights them: each pair is already at its optimum
+            ok = all(r.status == Status.CONVERGED for r in singles)
+            out = SolveOutput(values=initial, iterations=0, status=Status.CONVERGED if ok else Status.MAX_ITERATIONS,
+                              history=[graph.error(initial)])
+        else:
+            out = solve(graph, initial, opts)
         final = [pr.read(out.values) for pr in problems]
         lg.params = final
         data_graph = lg.graph(with_links=False)

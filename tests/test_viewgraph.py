@@ -43,6 +43,7 @@ def test_unlinked_graph_equals_per_pair_estimates():
         np.testing.assert_allclose(r.F, one.F, atol=1e-7)
         np.testing.assert_allclose(r.covariance_F(), one.covariance_F(), rtol=1e-4, atol=1e-14)
     assert res.links == {"homography": 0, "transfer": 0}
+    assert res.iterations == 0 and str(res.status) == "converged"  # nothing to solve beyond the pairs
 
 
 def test_homography_links_improve_H_on_average():
