@@ -282,39 +282,40 @@ class ViewGraph:
                                skipped=skipped)
 
     def _add_links(self, lg, pairs, index, singles, links, min_angle, skipped):
-        views = sorted({v for P in pairs for v in (P.i, P.j)})
-        for a_, i in enumerate(views):
-            for b_, j in enumerate(views[a_ + 1:], start=a_ + 1):
-                for k in views[b_ + 1:]:
-                    if not all(key in index for key in ((i, j), (j, k), (i, k))):
-                        continue
-                    p_ij, p_jk, p_ik = index[(i, j)], index[(j, k)], index[(i, k)]
-                    if "homography" in links:
-                        pij, pjk, pik = (lg.problems[p] for p in (p_ij, p_jk, p_ik))
-                        for q in sorted(set(pij.plane_ids) & set(pjk.plane_ids) & set(pik.plane_ids)):
-                            P = pairs[p_ik]
-                            x = P.x1[P.labels == q]
-                            if len(x) < 4:
-                                P = pairs[p_ij]
-                                x = P.x1[P.labels == q]
-                            lg.composition.append((p_ij, pij.plane_ids.index(q), p_jk, pjk.plane_ids.index(q),
-                                                   p_ik, pik.plane_ids.index(q), x))
-                    if "transfer" in links:
-                        Pik, Pjk = pairs[p_ik], pairs[p_jk]
-                        if Pik.tracks is None or Pjk.tracks is None:
-                            skipped.append(((i, j, k), "transfer: no tracks"))
-                            continue
-                        angle = _epipole_angle(singles[p_ik].e2, singles[p_jk].e2, Pik.x2)
-                        if angle < min_angle:
-                            skipped.append(((i, j, k), f"transfer: camera centres nearly collinear (epipoles "
-                                                       f"{angle:.2f} deg apart in view {k})"))
-                            continue
-                        common, a_idx, b_idx = np.intersect1d(Pik.tracks, Pjk.tracks, return_indices=True)
-                        if len(common) == 0:
-                            continue
-                        xi, xj, xk = Pik.x1[a_idx], Pjk.x1[b_idx], Pik.x2[a_idx]
-                        W = fac.transfer_whitening(singles[p_ik].F, singles[p_jk].F, xi, xj)
-                        lg.transfer.append((p_ik, p_jk, xi, xj, xk, W))
+        succ: dict = {}  # view -> the later views it is paired with
+        for i, j in index:
+            succ.setdefault(i, set()).add(j)
+        # the triplets i < j < k whose three pairs are all in the graph, in the order of (i, j, k)
+        triplets = [(i, j, k) for i in sorted(succ) for j in sorted(succ[i]) if j > i
+                    for k in sorted(succ[i] & succ.get(j, set())) if k > j]
+        for i, j, k in triplets:
+            p_ij, p_jk, p_ik = index[(i, j)], index[(j, k)], index[(i, k)]
+            if "homography" in links:
+                pij, pjk, pik = (lg.problems[p] for p in (p_ij, p_jk, p_ik))
+                for q in sorted(set(pij.plane_ids) & set(pjk.plane_ids) & set(pik.plane_ids)):
+                    P = pairs[p_ik]
+                    x = P.x1[P.labels == q]
+                    if len(x) < 4:
+                        P = pairs[p_ij]
+                        x = P.x1[P.labels == q]
+                    lg.composition.append((p_ij, pij.plane_ids.index(q), p_jk, pjk.plane_ids.index(q),
+                                           p_ik, pik.plane_ids.index(q), x))
+            if "transfer" in links:
+                Pik, Pjk = pairs[p_ik], pairs[p_jk]
+                if Pik.tracks is None or Pjk.tracks is None:
+                    skipped.append(((i, j, k), "transfer: no tracks"))
+                    continue
+                angle = _epipole_angle(singles[p_ik].e2, singles[p_jk].e2, Pik.x2)
+                if angle < min_angle:
+                    skipped.append(((i, j, k), f"transfer: camera centres nearly collinear (epipoles "
+                                               f"{angle:.2f} deg apart in view {k})"))
+                    continue
+                common, a_idx, b_idx = np.intersect1d(Pik.tracks, Pjk.tracks, return_indices=True)
+                if len(common) == 0:
+                    continue
+                xi, xj, xk = Pik.x1[a_idx], Pjk.x1[b_idx], Pik.x2[a_idx]
+                W = fac.transfer_whitening(singles[p_ik].F, singles[p_jk].F, xi, xj)
+                lg.transfer.append((p_ik, p_jk, xi, xj, xk, W))
 
     def _pair_result(self, P, pr, params0, params, lg, out) -> TwoViewResult:
         T1, T2 = pr.T1, pr.T2
