@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from . import _checks as chk
@@ -181,6 +183,24 @@ def _parse_initial(initial, ids):
     return F, out
 
 
+#: a solve that takes more iterations than this is restarted from its end (see estimate), at most
+#: _MAX_RESTARTS times; well-conditioned problems take 3-6 iterations
+_RESTART_AFTER = 30
+_MAX_RESTARTS = 10
+
+
+def _initial_params(Fn, Hn, method: str, parameterization: str):
+    """(parameter set, zero row j) of a PairProblem from F and H_k in the normalized frame (Algorithm 1)."""
+    if method == "joint":
+        e, j, R, vs = algorithm1(Fn / np.linalg.norm(Fn), [H / np.linalg.norm(H) for H in Hn])
+        if parameterization == "full":
+            A, vbars = reduced_to_full(e, R, vs, j)
+            return {"e": e, "A": A, "v": vbars}, j
+        return {"e": e, "R": R, "v": vs}, j
+    e, j, R, _ = algorithm1(Fn / np.linalg.norm(Fn), [])
+    return {"e": e, "R": R, "h": [(H / np.linalg.norm(H)).ravel() for H in Hn]}, j
+
+
 def _cost_terms(F, Hs, ids, x1, x2, labels):
     """Per-point residuals (pixels) and their cost (16), from pixel-frame F, H."""
     res = np.zeros(len(x1))
@@ -282,15 +302,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     x2n = (to_homogeneous(x2) @ T2.T)[:, :2]
     Fn = iT2.T @ F0 @ iT1
     Hn = [T2 @ H @ iT1 for H in Hs_lin]
-    if method == "joint":
-        e, j, R, vs = algorithm1(Fn / np.linalg.norm(Fn), [H / np.linalg.norm(H) for H in Hn])
-        params = {"e": e, "R": R, "v": vs}
-        if parameterization == "full":
-            A, vbars = reduced_to_full(e, R, vs, j)
-            params = {"e": e, "A": A, "v": vbars}
-    else:
-        e, j, R, _ = algorithm1(Fn / np.linalg.norm(Fn), [])
-        params = {"e": e, "R": R, "h": [(H / np.linalg.norm(H)).ravel() for H in Hn]}
+    params, j = _initial_params(Fn, Hn, method, parameterization)
     sigma_used = 1.0 if sigma == "estimate" else sigma
     problem = PairProblem(x1=x1n, x2=x2n, labels=labels, plane_ids=ids, sigma=sigma_used * s, method=method,
                           parameterization=parameterization, j=j, gauge=params, T1=T1, T2=T2,
@@ -300,6 +312,22 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         problem.weights = {key: np.sqrt(robust.weight(d)) for key, d in _point_distances(problem, values0, s).items()}
     out = solve(problem.graph(), values0, opts)
     iterations, history = out.iterations, list(out.history)
+    for _ in range(_MAX_RESTARTS):
+        if out.iterations <= _RESTART_AFTER:
+            break
+        # A slow solve crawls along a curved valley (seen with the epipole near infinity, where LM's
+        # damping stays high): the parameters are derived afresh from the current F and H (Algorithm 1:
+        # the same F and H, a new zero row j, the gauge anchored here) and LM starts again; the restart
+        # is kept when it lowers the cost.
+        Fc, Hc = problem.FH(problem.read(out.values))
+        params_c, j_c = _initial_params(Fc, Hc, method, parameterization)
+        cand = dataclasses.replace(problem, j=j_c, gauge=params_c)
+        out_c = solve(cand.graph(), cand.values(params_c), opts)
+        iterations += out_c.iterations
+        if not out_c.history[-1] < out.history[-1] * (1.0 - 1e-12):
+            break
+        problem, out = cand, out_c
+        history += out_c.history[1:]
     if robust is not None:
         out, its = _irls(problem, out, robust, s, opts)
         iterations += its

@@ -15,7 +15,10 @@ class SolverOptions:
     """Levenberg-Marquardt settings (passed to ``gtsam.LevenbergMarquardtParams``).
 
     Attributes:
-        max_iterations: iteration limit of LM.
+        max_iterations: iteration limit of one LM run. ``fhgraph.estimate`` restarts a run that took
+            more than 30 iterations from where it ended, with the parameters derived afresh from its F
+            and H (up to 10 times, while the cost drops), so in all up to 11 times this;
+            ``result.iterations`` counts every iteration.
         relative_tolerance: stop when the cost decreases by less than this fraction.
         absolute_tolerance: stop when the cost decreases by less than this (GTSAM units: half the
             sum of squared whitened residuals, i.e. cost / (2 sigma^2)).

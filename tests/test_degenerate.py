@@ -113,13 +113,17 @@ def test_one_plane_and_two_other_points_works_with_noise(method, parameterizatio
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, method=method, parameterization=parameterization,
                          sigma=0.5, options=opts)
     assert_finite(r)
-    # the status is honest: converged, or the iteration limit was reached (seed 2 has its epipole near
-    # infinity, so two epipolar lines meet at a grazing angle and LM crawls along a flat valley)
-    assert r.status == Status.CONVERGED or r.iterations >= opts.max_iterations
+    # seed 2 has its epipole near infinity, so two epipolar lines meet at a grazing angle and LM crawls
+    # along a curved valley: without the restarts of a slow solve it stopped at the iteration limit
+    # (reduced 4.2812, full 4.2684 px^2); with them both forms converge to one minimum
+    assert r.status == Status.CONVERGED
     assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 2.0
     assert h_error(r, sc) < 2.0
     if method == "joint":
         assert compatibility(r.H[0], r.F) < 1e-10
+        other = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5, options=opts,
+                                 parameterization="full" if parameterization == "reduced" else "reduced")
+        assert r.final_cost == pytest.approx(other.final_cost, rel=1e-7)
 
 
 # -- planes only ----------------------------------------------------------------------------------

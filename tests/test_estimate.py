@@ -318,3 +318,17 @@ def test_solver_options_validation():
         fhgraph.SolverOptions(lambda_initial=float("inf"))
     with pytest.raises(TypeError, match="diagonal_damping: expected True or False"):
         fhgraph.SolverOptions(diagonal_damping="yes")
+
+
+def test_slow_solve_is_restarted_and_both_forms_reach_one_minimum():
+    """A 3-plane scene with its epipole near infinity at sigma 2.5 (one of 8000 simulated): LM crawled
+    along a curved valley and stopped at 812.049 (reduced, 2362 iterations) and 809.554 px^2 (full,
+    16221); restarted from where a slow run ends, both reach 808.572."""
+    sc = simulate(3, sigma=2.5, rng=np.random.default_rng([1, 3, 4, 226, 0]))
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=2.5)
+    f = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=2.5, parameterization="full")
+    assert r.status == fhgraph.Status.CONVERGED and f.status == fhgraph.Status.CONVERGED
+    assert r.final_cost == pytest.approx(f.final_cost, rel=1e-8)
+    again = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=2.5, initial=r)  # a real minimum: nothing to gain
+    assert again.final_cost >= r.final_cost * (1 - 1e-9)
+    assert r.iterations <= 300
