@@ -75,7 +75,7 @@ class PlaneDetectionOptions:
             "compatible" (H = A - e2 v^T, the 3 parameters v fitted by Gauss-Newton on the Sampson
             errors (15) with F held fixed; only with an F and ``compatible``). Compatible refits
             inherit the errors of the robust F; on AdelaideRMF-H (19 scenes, sigma 1 px, 5 runs) DLT
-            refits gave a mean misclassification of 5.3% against 6.4% (energy labelling) and 6.9%
+            refits gave a mean misclassification of 5.3% against 6.8% (energy labelling) and 6.9%
             against 8.0% (nearest-plane labelling). Samples are compatible either way.
         estimate_F: when ``F`` is not given, estimate it robustly (OpenCV USAC, then Sampson
             refinement) to reject points that are outliers of the epipolar geometry and to draw
@@ -560,12 +560,14 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
        to the plane of least Sampson error (15) if that is below t_H, else to no plane; planes are
        refitted; repeated until nothing changes. Then, with ``options.labelling="energy"`` (the
        default), the labels are refined by minimizing an energy (PEARL, :mod:`fhgraph._labelling`):
-       the Sampson errors S_H / sigma^2 of the matches (capped at 5 chi2_2(level); chi2_2(level) for
-       "no plane"), a Potts term between neighbouring matches in (x1, x2) (``options.smoothness``,
-       ``options.neighbours``) and a cost per plane (``options.label_cost``), by alpha-expansion
-       over the planes found and up to 60 more candidates from local samples
-       (``options.local_samples``), refitting the planes until the energy stops decreasing. Planes
-       left with fewer than ``min_points`` points, or whose points are collinear, are dropped.
+       the Sampson errors S_H / sigma^2 of the matches where below chi2_2(level), else 5 chi2_2(level)
+       (a plane only takes matches that pass its inlier test; chi2_2(level) for "no plane"), a Potts
+       term between neighbouring matches in (x1, x2) (``options.smoothness``, ``options.neighbours``)
+       and a cost per plane (``options.label_cost``), by alpha-expansion over the planes found and up
+       to 60 more candidates from local samples (``options.local_samples``), refitting the planes
+       until the energy stops decreasing. Planes left with fewer than ``min_points`` points, whose
+       points are collinear, or that fail the a-contrario test (``options.max_nfa``, a hundred times
+       stricter here, as their homographies were fitted to the matches tested), are dropped.
 
     Args:
         x1, x2: (N, 2) pixel coordinates in views 1 and 2 (row i of one matches row i of the other;
