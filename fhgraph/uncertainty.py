@@ -48,9 +48,8 @@ def marginals(result, gauge_direction=None):
     if linked is not None:  # a pair of a linked ViewGraph: marginals of the whole graph
         if gauge_direction is not None:
             raise ValueError("gauge_direction: not supported for pairs of a linked graph")
-        graph, values = linked.graph(), linked.values()
-    else:
-        graph, values = problem.graph(gauge_direction), problem.values(st["params"])
+        return linked.marginals(), {name: key for name, key, _ in _variables(problem)}
+    graph, values = problem.graph(gauge_direction), problem.values(st["params"])
     return gtsam.Marginals(graph, values), {name: key for name, key, _ in _variables(problem)}
 
 

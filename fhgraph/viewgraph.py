@@ -110,6 +110,20 @@ class LinkedGraph:
                 g.add(f)
         return g
 
+    def marginals(self) -> gtsam.Marginals:
+        """``gtsam.Marginals`` of the whole graph at ``params``, computed at the first call and kept
+        (every pair's covariance query needs the whole graph's; it is not pickled)."""
+        cached = self.__dict__.get("_marginals")
+        if cached is None or cached[0] is not self.params:  # recomputed if the solution is replaced
+            cached = (self.params, gtsam.Marginals(self.graph(), self.values()))
+            self.__dict__["_marginals"] = cached
+        return cached[1]
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("_marginals", None)
+        return state
+
     def values(self, params=None) -> gtsam.Values:
         v = gtsam.Values()
         for pr, p in zip(self.problems, params or self.params):
