@@ -324,10 +324,12 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         cand = dataclasses.replace(problem, j=j_c, gauge=params_c)
         out_c = solve(cand.graph(), cand.values(params_c), opts)
         iterations += out_c.iterations
-        if not out_c.history[-1] < out.history[-1] * (1.0 - 1e-12):
+        better = out_c.history[-1] < out.history[-1] * (1.0 - 1e-12)
+        if better or (out_c.status == Status.CONVERGED and out_c.history[-1] <= out.history[-1] * (1.0 + 1e-12)):
+            problem, out = cand, out_c  # lower, or as low and converged (the earlier run hit the limit)
+            history += out_c.history[1:]
+        if not better:
             break
-        problem, out = cand, out_c
-        history += out_c.history[1:]
     if robust is not None:
         out, its = _irls(problem, out, robust, s, opts)
         iterations += its
