@@ -4,9 +4,11 @@ The matches are labelled with one of K candidate homographies or with "no plane"
 
     E(L) = sum_i D_i(L_i) + sum_(i,j) w_ij [L_i != L_j] + beta * (number of planes used)
 
-* data: D_i(k) = min(S_H,k(i) / sigma^2, cap) for a plane (the Sampson error (15) in units of the
-  noise), the constant D_i(none) = chi2_2(level) for "no plane" (the plane inlier bound), and cap for
-  a plane at a match that failed the epipolar test (it stays off every plane);
+* data: D_i(k) = S_H,k(i) / sigma^2 for a plane (the Sampson error (15) in units of the noise) when
+  that passes the plane's inlier test (below chi2_2(level)), else a cap (5 chi2_2(level)); the
+  constant D_i(none) = chi2_2(level) for "no plane"; the cap for every plane at a match that failed
+  the epipolar test (it stays off every plane). The data costs come from the caller
+  (:func:`fhgraph.planes.detect_planes`); this module only minimizes;
 * smoothness (Potts): neighbours in the 4-dimensional space of matches (x1, x2) prefer one label;
   w_ij = lambda exp(-d_ij^2 / rho^2), d_ij their distance, rho the median distance of a match to its
   k-th neighbour. Wrong matches are far from every other match in that space (their x2 is unrelated
