@@ -723,3 +723,28 @@ def test_zhang_distance_huge_image_is_rejected():
         except ValueError:
             return
     assert np.isfinite(d)
+
+
+# -- plane detection on arbitrary point sets -------------------------------------------------------
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(1, 60), dup=st.integers(0, 10), seed=st.integers(0, 2**16),
+       labelling=st.sampled_from(["energy", "nearest"]))
+def test_detect_planes_gives_valid_labels_for_any_point_set(n, dup, seed, labelling):
+    """Random matches (some duplicated, some on one homography): labels of the right shape, -1 or
+    planes numbered 0, 1, ... by decreasing size, each with at least min_points matches; no exception."""
+    g = np.random.default_rng(seed)
+    x1 = g.uniform(-300, 300, (n, 2))
+    H = np.eye(3) + 0.05 * g.normal(size=(3, 3))
+    y = np.column_stack([x1, np.ones(n)]) @ H.T
+    x2 = y[:, :2] / y[:, 2:3]
+    x2[n // 2:] = g.uniform(-300, 300, (n - n // 2, 2))  # half of them wrong
+    if dup:
+        k = g.integers(0, n, dup)
+        x1, x2 = np.vstack([x1, x1[k]]), np.vstack([x2, x2[k]])
+    labels = fhgraph.detect_planes(x1, x2, sigma=1.0, rng=seed, options={"labelling": labelling})
+    assert labels.shape == (len(x1),) and labels.dtype == np.int64
+    assert labels.min() >= -1
+    sizes = np.bincount(labels[labels >= 0]) if (labels >= 0).any() else np.zeros(0, int)
+    assert np.all(sizes >= 8)
+    assert np.all(np.diff(sizes) <= 0)
