@@ -102,12 +102,13 @@ class Model:
         u = values.atUnit3(self.keys.e)
         e = u.point3()
         A = self._A(values)
-        F = par.skew(e) @ A
+        E = par.skew(e)
+        F = E @ A
         if not jac:
             return F, None
         Dt = np.empty((2 + self.mdim, 9))
         Dt[:2] = u.basis().T @ (_GEN @ A).reshape(3, 9)  # vec([b]_x A) for the basis vectors b
-        S = par.skew(e) if self.full else par.skew(e)[:, self._rsl]
+        S = E if self.full else E[:, self._rsl]
         # vec([e]_x A) = kron([e]_x, I3) vec(A), restricted to the parameter rows of A
         Dt[2:] = (S.T[:, None, :, None] * _EYE3[None, :, None, :]).reshape(self.mdim, 9)
         return F, Dt

@@ -641,6 +641,13 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
     return _renumber(found, [int((found == k).sum()) for k in range(int(found.max()) + 1)])
 
 
+def _energy_data(S: np.ndarray, F_ok: np.ndarray, chi2_2: float) -> np.ndarray:
+    """Data costs (K + 1, n) of the energy labelling from S_H / sigma^2 (K, n): a plane only for the
+    matches that pass its inlier test and the epipolar test (else 5 chi2_2), chi2_2 for "no plane"."""
+    D = np.where((S >= chi2_2) | ~F_ok, 5.0 * chi2_2, S)
+    return np.vstack([D, np.full((1, S.shape[1]), chi2_2)])
+
+
 #: most local candidates kept for the energy labelling (the best by inlier count, distinct inlier sets)
 _MAX_LOCAL = 60
 
@@ -698,12 +705,9 @@ def _energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_poi
                 Hs.append(H)
     if not Hs:
         return found
-    cap = 5.0 * chi2_2
 
     def data(H_list):
-        D = _sampson_H_batch(np.stack(H_list), X1, x2n) / sigma_n**2
-        D[(D >= chi2_2) | ~F_ok] = cap  # a plane only for matches that pass its inlier test
-        return np.vstack([D, np.full((1, len(X1)), chi2_2)])
+        return _energy_data(_sampson_H_batch(np.stack(H_list), X1, x2n) / sigma_n**2, F_ok, chi2_2)
 
     ei, ej, w = _labelling.neighbour_graph(Z, opts.neighbours, opts.smoothness)
     labels, Hs = _labelling.minimize(data, fit, Hs, init, ei, ej, w, opts.label_cost, gen)
@@ -759,9 +763,7 @@ def _energy_assignment(x1, x2, F, H: dict, labels, *, sigma=1.0, level=0.99, opt
     chi2_2 = t_H / sigma**2
     if not ids:
         return np.full(len(x1), -1, dtype=np.int64)
-    S = np.stack([sampson_H(H[k], x1, x2) for k in ids]) / sigma**2
-    S[(S >= chi2_2) | ~F_ok] = 5.0 * chi2_2
-    D = np.vstack([S, np.full((1, len(x1)), chi2_2)])
+    D = _energy_data(np.stack([sampson_H(H[k], x1, x2) for k in ids]) / sigma**2, F_ok, chi2_2)
     pos = {k: n for n, k in enumerate(ids)}
     init = np.array([pos.get(int(v), -1) for v in labels], dtype=np.int64)
     ei, ej, w = _labelling.neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
-__all__ = ["numerical_jacobians", "analytic_jacobians", "max_jacobian_error"]
+__all__ = ["numerical_jacobians", "analytic_jacobians", "max_jacobian_error", "matrix_central_difference"]
 
 
 def _perturbed(values: gtsam.Values, key: int, delta: np.ndarray) -> gtsam.Values:
@@ -55,3 +55,13 @@ def max_jacobian_error(factor, values: gtsam.Values, eps: float = 1e-6) -> float
     """max |analytic - numerical| / (1 + max |analytic|) over all entries."""
     Ja, Jn = analytic_jacobians(factor, values), numerical_jacobians(factor, values, eps)
     return float(np.max(np.abs(Ja - Jn)) / (1.0 + np.max(np.abs(Ja))))
+
+
+def matrix_central_difference(fun, M: np.ndarray, eps: float = 1e-7) -> np.ndarray:
+    """d fun / d vec(M) by central differences, vec row-major: (*fun(M).shape, 9) for a (3, 3) M."""
+    cols = []
+    for i in range(9):
+        d = np.zeros(9)
+        d[i] = eps
+        cols.append((fun((M.ravel() + d).reshape(3, 3)) - fun((M.ravel() - d).reshape(3, 3))) / (2 * eps))
+    return np.stack(cols, axis=-1)

@@ -28,6 +28,7 @@ from fhgraph import geometry as geo
 from fhgraph import metrics
 from fhgraph.geometry import parameterization as par
 from fhgraph.simulate import simulate
+from fhgraph.testing import matrix_central_difference
 
 # derandomized and without an example database: the same examples on every run and machine, and
 # nothing is written to the tree
@@ -503,15 +504,6 @@ def test_normalize_matrix_is_idempotent_and_fixes_sign_and_scale(M, c, sign):
     assert np.linalg.norm(v) == pytest.approx(1.0) and v[np.argmax(np.abs(v))] > 0
 
 
-def central(fun, M, eps):
-    cols = []
-    for i in range(9):
-        d = np.zeros(9)
-        d[i] = eps
-        cols.append((fun((M.ravel() + d).reshape(3, 3)) - fun((M.ravel() - d).reshape(3, 3))) / (2 * eps))
-    return np.stack(cols, axis=-1)
-
-
 @settings(max_examples=100, **SETTINGS)
 @given(F=hnp.arrays(np.float64, (3, 3), elements=st.floats(-3, 3)),
        x=hnp.arrays(np.float64, st.tuples(st.integers(1, 10), st.just(4)), elements=st.floats(-3, 3)))
@@ -522,7 +514,7 @@ def test_epipolar_residual_jacobian_matches_central_differences(F, x):
     assume(np.all(g > 0.1))
     r, J = geo.epipolar_residuals(F, x1, x2, jacobian=True)
     assert r.shape == (len(x1),) and J.shape == (len(x1), 9)
-    Jn = central(lambda M: geo.epipolar_residuals(M, x1, x2), F, 1e-6)
+    Jn = matrix_central_difference(lambda M: geo.epipolar_residuals(M, x1, x2), F, 1e-6)
     np.testing.assert_allclose(J, Jn, rtol=1e-5, atol=1e-6 * (1 + np.abs(J).max()))
 
 
@@ -542,7 +534,7 @@ def test_homography_residual_jacobian_matches_central_differences(H, x):
     assume(np.all(a > 0.1) and np.all(c - b * b / a > 0.1))
     r, J = geo.homography_residuals(H, x1, x2, jacobian=True)
     assert r.shape == (len(x1), 2) and J.shape == (len(x1), 2, 9)
-    Jn = central(lambda M: geo.homography_residuals(M, x1, x2), H, 1e-6)
+    Jn = matrix_central_difference(lambda M: geo.homography_residuals(M, x1, x2), H, 1e-6)
     np.testing.assert_allclose(J, Jn, rtol=1e-5, atol=1e-6 * (1 + np.abs(J).max()))
 
 

@@ -10,22 +10,14 @@ from fhgraph.geometry.sampson import (
     sampson_F,
     sampson_H,
 )
-
-
-def central(fun, M, eps=1e-7):
-    cols = []
-    for i in range(9):
-        d = np.zeros(9)
-        d[i] = eps
-        cols.append((fun((M.ravel() + d).reshape(3, 3)) - fun((M.ravel() - d).reshape(3, 3))) / (2 * eps))
-    return np.stack(cols, axis=-1)
+from fhgraph.testing import matrix_central_difference
 
 
 def test_epipolar_jacobian_matches_central_differences(rng):
     F = rng.normal(size=(3, 3))
     x1, x2 = rng.normal(size=(20, 2)), rng.normal(size=(20, 2))
     _, J = epipolar_residuals(F, x1, x2, jacobian=True)
-    Jn = central(lambda M: epipolar_residuals(M, x1, x2), F)
+    Jn = matrix_central_difference(lambda M: epipolar_residuals(M, x1, x2), F)
     np.testing.assert_allclose(J, Jn, rtol=1e-6, atol=1e-7)
 
 
@@ -33,7 +25,7 @@ def test_homography_jacobian_matches_central_differences(rng):
     H = rng.normal(size=(3, 3)) + 3 * np.eye(3)
     x1, x2 = rng.normal(size=(20, 2)), rng.normal(size=(20, 2))
     _, J = homography_residuals(H, x1, x2, jacobian=True)
-    Jn = central(lambda M: homography_residuals(M, x1, x2), H)
+    Jn = matrix_central_difference(lambda M: homography_residuals(M, x1, x2), H)
     np.testing.assert_allclose(J, Jn, rtol=1e-6, atol=1e-7)
 
 
@@ -55,10 +47,10 @@ def test_terms_match_central_differences_with_and_without_precomputed_maps(rng, 
     term.residuals(other)
     r, J = _term_jacobian(term, M)
     np.testing.assert_allclose(r, fun(M, x1, x2), rtol=1e-12, atol=1e-13)
-    np.testing.assert_allclose(J, central(lambda A: fun(A, x1, x2), M), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(J, matrix_central_difference(lambda A: fun(A, x1, x2), M), rtol=1e-6, atol=1e-7)
     term.residuals(M)  # a cached residual at M, then the Jacobian at another matrix
     r2, J2 = _term_jacobian(term, other)
-    np.testing.assert_allclose(J2, central(lambda A: fun(A, x1, x2), other), rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(J2, matrix_central_difference(lambda A: fun(A, x1, x2), other), rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(term.residuals(other).T, fun(other, x1, x2), rtol=1e-12, atol=1e-13)
 
 
