@@ -231,21 +231,37 @@ def linear_gauge_factor(blocks: list[tuple[int, np.ndarray]], d: np.ndarray, sig
     gauge orbit apart, so the prior only picks one of them. (A ``noiseModel.Constrained`` row was
     measured to give wrong marginals in gtsam 4.3 for multi-dimensional variables, so a Gaussian row
     with a sigma comparable to the data's is used.)
+
+    On up to three variables it is GTSAM's own linear factor (a ``JacobianFactor`` in a
+    ``LinearContainerFactor`` linearized at zero, exact because the prior is linear), so the solver
+    calls no Python for it; on more (a gauge direction spanning every plane) a ``CustomFactor``.
     """
     d = np.atleast_1d(np.asarray(d, dtype=float))
     noise = gtsam.noiseModel.Isotropic.Sigma(len(d), sigma)
     blocks = [(k, np.atleast_2d(np.asarray(C, dtype=float))) for k, C in blocks]
-    return gtsam.CustomFactor(noise, [k for k, _ in blocks], partial(_linear_error, blocks, d))
+    blocks = [(k, C) for k, C in blocks if np.any(C)] or blocks[:1]
+    if len(blocks) > 3:
+        return gtsam.CustomFactor(noise, [k for k, _ in blocks], partial(_linear_error, blocks, d))
+    at = gtsam.Values()
+    args = []
+    for k, C in blocks:
+        at.insert(k, np.zeros(C.shape[1]))
+        args += [k, C]
+    return gtsam.LinearContainerFactor(gtsam.JacobianFactor(*args, d, noise), at)
 
 
 def reduced_gauge(keys: Keys, R0: np.ndarray, v0: list[np.ndarray], sigma: float, direction=None):
     """Fix the one gauge of the reduced form with e2 on the sphere: (R, v_k) -> (s R, s v_k).
 
-    One row c^T (R, v_1, ..., v_n) = c^T theta_0 with c = theta_0 / |theta_0| by default (any
-    ``direction`` c with c^T theta_0 != 0 fixes the same gauge; tests use that).
+    One row c^T (R, v_1, ..., v_n) = c^T theta_0; by default c = (R_0 / |R_0|, 0, ..., 0), which
+    involves R alone (any ``direction`` c with c^T theta_0 != 0 fixes the same gauge; tests use that).
     """
     theta0 = np.concatenate([np.asarray(R0)] + [np.asarray(v) for v in v0])
-    c = theta0 / np.linalg.norm(theta0) if direction is None else np.asarray(direction, dtype=float)
+    if direction is None:
+        c = np.zeros(len(theta0))
+        c[:6] = theta0[:6] / np.linalg.norm(theta0[:6])
+    else:
+        c = np.asarray(direction, dtype=float)
     blocks = [(keys.R, c[:6])] + [(keys.v(k), c[6 + 3 * k: 9 + 3 * k]) for k in range(len(v0))]
     return linear_gauge_factor(blocks, np.array([c @ theta0]), sigma)
 

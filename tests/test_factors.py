@@ -39,14 +39,40 @@ def test_every_data_factor_jacobian_matches_central_differences(rng, parameteriz
         assert max_jacobian_error(f, v) < 1e-7
 
 
-def test_gauge_factor_jacobians(rng):
+def _check_linear_gauge(f, v, C_by_key, d, sigma):
+    """A linear gauge factor: its error is 0.5 |(sum C theta - d) / sigma|^2 and its linearization is
+    C / sigma with the residual on the right-hand side, at any values (the prior is linear)."""
+    r = sum(C @ v.atVector(k) for k, C in C_by_key) - d
+    assert f.error(v) == pytest.approx(0.5 * np.sum((r / sigma) ** 2), rel=1e-12)
+    A, b = f.linearize(v).jacobian()
+    order = list(f.keys())
+    C_full = np.hstack([dict(C_by_key)[k] for k in order]) / sigma
+    np.testing.assert_allclose(A, C_full, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(b, -r / sigma, rtol=1e-10, atol=1e-12)
+
+
+def test_gauge_factors_are_the_linear_priors_they_state(rng):
     keys, v = values(rng, "reduced", n_planes=2)
-    f = fac.reduced_gauge(keys, rng.normal(size=6), [rng.normal(size=3), rng.normal(size=3)], 0.1)
-    assert max_jacobian_error(f, v) < 1e-8
+    R0, v0 = rng.normal(size=6), [rng.normal(size=3), rng.normal(size=3)]
+    f = fac.reduced_gauge(keys, R0, v0, 0.1)  # default: R alone, GTSAM's own linear factor
+    assert isinstance(f, gtsam.LinearContainerFactor)
+    c = R0 / np.linalg.norm(R0)
+    _check_linear_gauge(f, v, [(keys.R, c[None])], np.array([c @ R0]), 0.1)
+    for n in (2, 3):  # a direction over every variable: GTSAM's factor on 3 variables, a CustomFactor on 4
+        keys, v = values(rng, "reduced", n_planes=n)
+        v0 = [rng.normal(size=3) for _ in range(n)]
+        c = rng.normal(size=6 + 3 * n)
+        f = fac.reduced_gauge(keys, R0, v0, 0.1, direction=c)
+        assert isinstance(f, gtsam.CustomFactor) == (n == 3)
+        blocks = [(keys.R, c[None, :6])] + [(keys.v(k), c[None, 6 + 3 * k:9 + 3 * k]) for k in range(n)]
+        _check_linear_gauge(f, v, blocks, np.array([c @ np.concatenate([R0] + v0)]), 0.1)
     keys, v = values(rng, "full", n_planes=1)
     e0 = rng.normal(size=3)
-    f = fac.full_gauge(keys, e0 / np.linalg.norm(e0), rng.normal(size=9), 0.1)
-    assert max_jacobian_error(f, v) < 1e-8
+    e0 /= np.linalg.norm(e0)
+    A0 = rng.normal(size=9)
+    f = fac.full_gauge(keys, e0, A0, 0.1)
+    C = np.vstack([np.kron(e0[None], np.eye(3)), A0 / np.linalg.norm(A0)])
+    _check_linear_gauge(f, v, [(keys.A, C)], C @ A0, 0.1)
 
 
 def test_jacobian_checker_detects_a_wrong_jacobian(rng):

@@ -162,12 +162,23 @@ def R_from_F(F: np.ndarray, e2: np.ndarray, j: int) -> np.ndarray:
 
 
 def fit_v(e2: np.ndarray, A_F: np.ndarray, H: np.ndarray) -> np.ndarray:
-    """v (3,) from lambda H = A_F - e2 v^T, least squares over (lambda, v) (H has its own scale, sign)."""
-    M = np.empty((9, 4))
-    M[:, 0] = H.ravel()
-    M[:, 1:] = (np.asarray(e2, dtype=float)[:, None, None] * _EYE3[None]).reshape(9, 3)
-    sol, *_ = np.linalg.lstsq(M, A_F.ravel(), rcond=None)
-    return sol[1:]
+    """v (3,) from lambda H = A_F - e2 v^T, least squares over (lambda, v) (H has its own scale, sign).
+
+    Closed form: for a given lambda the best v is (A_F - lambda H)^T e2 / |e2|^2, which leaves the
+    part of A_F - lambda H orthogonal to e2 (P = I - e2 e2^T / |e2|^2); lambda fits P H to P A_F.
+    """
+    e2 = np.asarray(e2, dtype=float)
+    ee = e2 @ e2
+    PH = H - np.outer(e2, e2 @ H) / ee
+    hh = np.vdot(PH, PH)
+    if not hh > 1e-24 * np.vdot(H, H):  # H = e2 w^T: lambda is not determined (the minimum-norm fit)
+        M = np.empty((9, 4))
+        M[:, 0] = H.ravel()
+        M[:, 1:] = (e2[:, None, None] * _EYE3[None]).reshape(9, 3)
+        sol, *_ = np.linalg.lstsq(M, A_F.ravel(), rcond=None)
+        return sol[1:]
+    lam = np.vdot(PH, A_F) / hh
+    return (A_F - lam * H).T @ e2 / ee
 
 
 def algorithm1(F: np.ndarray, Hs: list[np.ndarray], j: int | None = None):

@@ -22,39 +22,33 @@ __all__ = ["EpipolarTerm", "HomographyTerm", "epipolar_residuals", "homography_r
 
 
 # Below this many points a term stores, for each of the 9 entries of vec(M), the quantities that are
-# linear in M (M = F or H), so that each evaluation gets all of them with one matrix product instead
-# of a dozen small numpy operations (whose fixed cost dominates at small N). Memory: about 1 kB (F) and
-# 2.5 kB (H) per point, so at most 2.5 MB per factor. Above it they are computed directly (the same
-# formulas; at such N the fixed cost per operation no longer matters).
+# linear in M (M = F or H), so that each evaluation of the residuals gets all of them with one matrix
+# product instead of a dozen small numpy operations (whose fixed cost dominates at small N). Memory:
+# about 0.4 kB (F) and 0.5 kB (H) per point, so at most 0.5 MB per factor. Above it they are computed
+# directly (the same formulas; at such N the fixed cost per operation no longer matters). The
+# Jacobian's parts are always computed directly: a map for them costs more to build than it saves in
+# the few linearizations of a typical solve (measured: 52 us to build at 100 points, 6 us saved each).
 PRECOMPUTE_MAX_POINTS = 1024
-_UNIT = np.eye(9).reshape(9, 3, 3)
 
 
 class _LinearMaps:
-    """Quantities linear in M, directly or from precomputed maps (one product with vec(M))."""
+    """Quantities linear in M, directly or from a precomputed map (one product with vec(M))."""
 
     def _setup(self, N: int, precompute):
-        self._maps = None
+        self._map = None
         if precompute is None:
             precompute = N <= PRECOMPUTE_MAX_POINTS
-        if precompute:  # the direct formulas evaluated at the 9 unit matrices at once (they are batched)
-            res = self._res_direct(_UNIT)  # (9, rows, N)
-            jac = self._jac_direct(_UNIT, res)  # (9, ..., N)
-            self._maps = (res.reshape(9, -1), res.shape[1:], jac.reshape(9, -1), jac.shape[1:])
+        if precompute:
+            res = self._res_map()  # (9, rows, N): the parts for the 9 unit matrices
+            self._map = (res.reshape(9, -1), res.shape[1:])
         self._last = None  # (M bytes, parts) of the last evaluation: GTSAM linearizes where it last
         # evaluated the error (an accepted step), so the residual part is not computed twice
 
     def _res_lin(self, M):
-        if self._maps is None:
+        if self._map is None:
             return self._res_direct(M)
-        R, rs, _, _ = self._maps
+        R, rs = self._map
         return (M.reshape(9) @ R).reshape(rs)
-
-    def _jac_lin(self, M, lin):
-        if self._maps is None:
-            return self._jac_direct(M, lin)
-        _, _, Jm, js = self._maps
-        return (M.reshape(9) @ Jm).reshape(js)
 
     def _parts(self, M):
         key = M.tobytes()
@@ -73,7 +67,7 @@ class EpipolarTerm(_LinearMaps):
     contiguous rows: ``residuals(F)`` gives r (N,), ``linearize(F)`` gives (r, J) with
     J = d r / d vec(F) as (9, N). The factor layer keeps one per factor, so each of GTSAM's calls does
     only the F-dependent work (a fixed number of vectorized operations, whatever N). ``precompute``:
-    store the linear maps (default: when N <= PRECOMPUTE_MAX_POINTS).
+    store the linear map of the residual parts (default: when N <= PRECOMPUTE_MAX_POINTS).
     """
 
     def __init__(self, x1: np.ndarray, x2: np.ndarray, precompute=None):
@@ -93,6 +87,15 @@ class EpipolarTerm(_LinearMaps):
         out[..., 1:3, :] = Fx1[..., :2, :]
         out[..., 3:5, :] = np.swapaxes(F[..., :, :2], -1, -2) @ self.X2
         return out
+
+    def _res_map(self):
+        """(9, 5, N): the parts of _res_direct for the unit matrices (entry (a, b) of F at index 3a + b)."""
+        X1, X2 = self.X1, self.X2
+        R = np.zeros((3, 3, 5, X1.shape[1]))
+        R[:, :, 0] = X2[:, None] * X1[None]  # e = sum_ab F_ab x2_a x1_b
+        R[0, :, 1] = R[1, :, 2] = X1  # (F x1)_a = sum_b F_ab x1_b
+        R[:, 0, 3] = R[:, 1, 4] = X2  # (F^T x2)_b = sum_a F_ab x2_a
+        return R.reshape(9, 5, -1)
 
     def _jac_direct(self, F, lin):
         """(..., 9, N): d g / d vec(F) / 2 = (F x1)_a x1_b [a < 2] + x2_a (F^T x2)_b [b < 2]."""
@@ -119,7 +122,7 @@ class EpipolarTerm(_LinearMaps):
             self._de = (self.X2[:, None, :] * self.X1[None, :, :]).reshape(9, N)
         isg = 1.0 / np.sqrt(g)
         J = self._de * isg
-        J -= (e * isg / g) * self._jac_lin(F, lin)
+        J -= (e * isg / g) * self._jac_direct(F, lin)
         return e * isg, J
 
 
@@ -133,11 +136,16 @@ class HomographyTerm(_LinearMaps):
         self.X1[:2] = np.asarray(x1, dtype=float).T
         self.u = np.array(x2[:, 0], dtype=float)
         self.v = np.array(x2[:, 1], dtype=float)
-        # d e1 and d e2 by vec(H), which do not depend on H: e1 = v h3 - h2, e2 = h1 - u h3
-        self._de = np.zeros((2, 9, N))
-        self._de[0, 3:6], self._de[0, 6:9] = -self.X1, self.v * self.X1
-        self._de[1, 0:3], self._de[1, 6:9] = self.X1, -self.u * self.X1
+        self._de = None  # d e1 and d e2 by vec(H) (2, 9, N), built at the first linearization
         self._setup(N, precompute)
+
+    def _de_parts(self):
+        if self._de is None:  # they do not depend on H: e1 = v h3 - h2, e2 = h1 - u h3
+            de = np.zeros((2, 9, len(self.u)))
+            de[0, 3:6], de[0, 6:9] = -self.X1, self.v * self.X1
+            de[1, 0:3], de[1, 6:9] = self.X1, -self.u * self.X1
+            self._de = de
+        return self._de
 
     def _res_direct(self, H):
         """(..., 7, N) for H (..., 3, 3): e1, e2 (the first two rows of [x2]_x H x1), p1, p2, q1, q2
@@ -153,6 +161,19 @@ class HomographyTerm(_LinearMaps):
         np.subtract(H[..., 0, :2, None], u * c2, out=out[..., 4:6, :])
         out[..., 6, :] = h3
         return out
+
+    def _res_map(self):
+        """(9, 7, N): the parts of _res_direct for the unit matrices (entry (a, b) of H at index 3a + b)."""
+        X, u, v = self.X1, self.u, self.v
+        R = np.zeros((9, 7, len(u)))
+        R[3:6, 0], R[6:9, 0] = -X, v * X  # e1 = v h3 - h2
+        R[0:3, 1], R[6:9, 1] = X, -u * X  # e2 = h1 - u h3
+        R[6, 2] = R[7, 3] = v  # p_k = v H[2, k] - H[1, k]
+        R[3, 2] = R[4, 3] = -1.0
+        R[0, 4] = R[1, 5] = 1.0  # q_k = H[0, k] - u H[2, k]
+        R[6, 4] = R[7, 5] = -u
+        R[6:9, 6] = X  # h3
+        return R
 
     def _jac_direct(self, H, lin):
         """(..., 3, 9, N): d a / 2, d b and d c / 2 by vec(H), a, b, c the entries of J_i J_i^T:
@@ -195,8 +216,8 @@ class HomographyTerm(_LinearMaps):
     def linearize(self, H: np.ndarray):
         e1, a, ba, d, w, lin = self._parts(H)
         N = len(e1)
-        Da, Db, Dc = self._jac_lin(H, lin)  # d a / 2, d b, d c / 2
-        De1, De2 = self._de
+        Da, Db, Dc = self._jac_direct(H, lin)  # d a / 2, d b, d c / 2
+        De1, De2 = self._de_parts()
         # r1 = e1 / sqrt(a), r2 = w / sqrt(d) with w = e2 - (b/a) e1, d = c - b^2/a. Differentiating,
         #   d r1 = (de1 - (e1/a) da/2) / sqrt(a) = K1 / sqrt(a)
         #   d r2 = (de2 - (b/a) K1 - t (db - (b/a) da/2) + m dc/2) / sqrt(d),  m = -w/d, t = e1/a + m b/a
