@@ -41,8 +41,10 @@ def common_scale_transforms(x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray,
     s = sqrt(2) / (mean distance of the points of both images to their own centroid). Returns
     (T1, T2, s). Sampson errors computed in the normalized frames equal s^2 times those in pixels.
     """
-    c1, c2 = x1.mean(axis=0), x2.mean(axis=0)
-    d = 0.5 * (np.sqrt(((x1 - c1) ** 2).sum(axis=1)).mean() + np.sqrt(((x2 - c2) ** 2).sum(axis=1)).mean())
+    w = np.full(len(x1), 1.0 / len(x1))
+    c1, c2 = w @ x1, w @ x2  # the means (products: faster than reductions over axis 0)
+    p1, p2 = x1 - c1, x2 - c2
+    d = 0.5 * (w @ np.hypot(p1[:, 0], p1[:, 1]) + w @ np.hypot(p2[:, 0], p2[:, 1]))
     s = float(np.sqrt(2.0) / d) if d > 0 else 1.0
     T1 = np.array([[s, 0.0, -s * c1[0]], [0.0, s, -s * c1[1]], [0.0, 0.0, 1.0]])
     T2 = np.array([[s, 0.0, -s * c2[0]], [0.0, s, -s * c2[1]], [0.0, 0.0, 1.0]])

@@ -107,9 +107,8 @@ class EpipolarTerm(_LinearMaps):
 
     @staticmethod
     def _compute(lin):
-        e, P = lin[0], lin[1:5]
-        g = np.einsum("ij,ij->j", P, P)
-        return e, g, lin
+        P = lin[1:5]
+        return lin[0], np.einsum("ij,ij->j", P, P), lin
 
     def residuals(self, F: np.ndarray) -> np.ndarray:
         e, g, _ = self._parts(F)
@@ -196,11 +195,14 @@ class HomographyTerm(_LinearMaps):
 
     @staticmethod
     def _compute(lin):
-        e1, e2, P, Q, h3 = lin[0], lin[1], lin[2:4], lin[4:6], lin[6]
-        hh = h3 * h3
-        a = np.einsum("ij,ij->j", P, P) + hh
-        b = np.einsum("ij,ij->j", P, Q)
-        c = np.einsum("ij,ij->j", Q, Q) + hh
+        e1, e2 = lin[0], lin[1]
+        sq = lin[2:7] * lin[2:7]  # p1^2, p2^2, q1^2, q2^2, h3^2
+        a = sq[0] + sq[1]
+        a += sq[4]
+        c = sq[2] + sq[3]
+        c += sq[4]
+        b = lin[2] * lin[4]
+        b += lin[3] * lin[5]
         ba = b / a
         d = c - b * ba  # Schur complement: L = [[sqrt(a), 0], [b / sqrt(a), sqrt(d)]], L L^T = J J^T
         w = e2 - ba * e1
