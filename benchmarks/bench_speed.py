@@ -148,6 +148,7 @@ def bench_poselib(reps: int, seed: int) -> dict:
                 t[name].append(out[0])
     _, rj = run_joint()
     _, rs = run_separate()
+    floor = framework_floor(rj, reps)
     Fp, Hp, _, _, its = poselib_estimate(x1, x2, labels, ids)
     med = {k: float(np.median(v)) for k, v in t.items()}
     return {
@@ -160,10 +161,60 @@ def bench_poselib(reps: int, seed: int) -> dict:
         "ratio_joint_8pt_init_over_poselib_total": med["joint_8pt_init"] / med["poselib_total"],
         "ratio_of_minima_joint_over_poselib_total": min(t["joint"]) / min(t["poselib_total"]),
         "ratio_of_minima_joint_over_poselib_refine": min(t["joint"]) / min(t["poselib_refine"]),
+        "framework_floor": floor,
+        "lower_bound_ms": floor["times_ms"]["median"] + med["poselib_linear"],
         "iterations": {"joint": rj.iterations, "separate": rs.iterations, "poselib_F_then_H": its},
         "accuracy": {"joint": _accuracy(rj.F, rj.H, sc), "separate": _accuracy(rs.F, rs.H, sc),
                      "poselib": _accuracy(Fp, Hp, sc)},
     }
+
+
+def framework_floor(result, reps: int) -> dict:
+    """Time of GTSAM's LM machinery alone for the graph of ``result`` (a joint estimate).
+
+    Every data factor is replaced by a ``CustomFactor`` on the same keys with the same number of rows
+    that does no numerical work (it returns fixed arrays); the gauge factor is kept. The time of the
+    passes a solve of ``result.iterations`` iterations makes (iterations + 1 error evaluations of the
+    graph, and per iteration one linearization, one elimination and one retraction) is a lower
+    bound of any solve in this design: Python ``CustomFactor`` callbacks driven by GTSAM's LM.
+    """
+    import gtsam
+
+    st = result._state
+    problem, values = st["problem"], st["problem"].values(st["params"])
+    real = problem.graph()
+    rng = np.random.default_rng(0)
+    graph = gtsam.NonlinearFactorGraph()
+    for i in range(real.size()):
+        f = real.at(i)
+        if not isinstance(f, gtsam.CustomFactor):
+            graph.add(f)
+            continue
+        keys, m = list(f.keys()), f.dim()
+        dims = [2 if k == problem.keys.e else len(values.atVector(k)) for k in keys]
+        blocks, r = [rng.normal(size=(m, d)) for d in dims], rng.normal(size=m) * 1e-3
+
+        def err(this, vals, H, blocks=blocks, r=r):
+            if H is not None:
+                for j, B in enumerate(blocks):
+                    H[j] = B
+            return r
+
+        graph.add(gtsam.CustomFactor(f.noiseModel(), keys, err))
+    its = max(int(result.iterations), 1)
+
+    def passes():
+        t0 = time.perf_counter()
+        for _ in range(its + 1):
+            graph.error(values)
+        for _ in range(its):
+            delta = graph.linearize(values).optimize()
+            values.retract(delta)
+        return _ms(t0, time.perf_counter())
+
+    passes()
+    t = [passes() for _ in range(reps)]
+    return {"iterations": its, "factors": real.size(), "times_ms": _stats(t)}
 
 
 # -- 2. Table I ---------------------------------------------------------------------------------
@@ -272,11 +323,12 @@ def _mem_available_bytes() -> float:
         return 1024.0 * int(re.search(r"^MemAvailable:\s+(\d+)", f.read(), re.M).group(1))
 
 
-def _extrapolate(rows: list, n: int, key) -> float | None:
-    """Power-law extrapolation of key(row) to size n from the two largest measured rows."""
+def _extrapolate(rows: list, n: int, key, floor: float = 1e-3) -> float | None:
+    """Power-law extrapolation of key(row) to size n from the two largest measured rows; values below
+    ``floor`` (the resolution of the measurement) count as ``floor``."""
     if len(rows) < 2:
         return None
-    (n0, y0), (n1, y1) = [(r["n"], max(key(r), 1e-3)) for r in rows[-2:]]
+    (n0, y0), (n1, y1) = [(r["n"], max(key(r), floor)) for r in rows[-2:]]
     b = np.log(y1 / y0) / np.log(n1 / n0)
     return float(y1 * (n / n1) ** max(b, 1.0))
 
@@ -294,7 +346,8 @@ def bench_scaling(sizes, seed: int, modes=("default", "eight_point_init"), budge
         done = []
         for n in sorted(sizes):
             t_pred = _extrapolate(done, n, lambda r: r["time_ms"]["median"])
-            m_pred = _extrapolate(done, n, lambda r: r["peak_rss_delta_mib"] or r["maxrss_delta_mib"])
+            # peak RSS grows in pages and allocator arenas: below 1 MiB it is no basis for a power law
+            m_pred = _extrapolate(done, n, lambda r: r["peak_rss_delta_mib"] or r["maxrss_delta_mib"], floor=1.0)
             avail = _mem_available_bytes() / 2**20
             if m_pred is not None and m_pred > 0.25 * avail:
                 out["skipped"].append({"n": n, "mode": mode, "predicted_ms": t_pred, "predicted_peak_mib": m_pred,
@@ -475,6 +528,13 @@ def markdown(res: dict) -> str:
               f"- ratio joint with 8-point initial F / PoseLib (incl. linear): "
               f"{p['ratio_joint_8pt_init_over_poselib_total']:.1f}x",
               f"- ratio fhgraph separate / PoseLib (incl. linear): {p['ratio_separate_over_poselib_total']:.1f}x",
+              f"- **lower bound of this design**: GTSAM's LM machinery alone, for the same graph with Python "
+              f"factors that do no numerical work ({p['framework_floor']['factors']} factors, the passes of "
+              f"{p['framework_floor']['iterations']} iterations), takes "
+              f"{p['framework_floor']['times_ms']['median']:.3f} ms (median); with the numpy linear estimates "
+              f"({p['times_ms']['poselib_linear']['median']:.3f} ms) that is {p['lower_bound_ms']:.3f} ms before "
+              "any Sampson residual, Algorithm 1 or graph building, "
+              f"{p['lower_bound_ms'] / p['times_ms']['poselib_refine']['median']:.1f}x PoseLib's C++ refinement",
               f"- iterations: joint {p['iterations']['joint']}, separate {p['iterations']['separate']}, "
               f"PoseLib F then H_k {p['iterations']['poselib_F_then_H']}",
               "- accuracy on the true points (eq. 18 F error; eq. 17 H errors), pixels: " + "; ".join(
