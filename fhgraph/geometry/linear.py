@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .normalization import normalize_matrix
+from .normalization import hartley_parts, normalize_matrix, similarity
 
 __all__ = ["eight_point", "dlt_homography", "enforce_rank2"]
 
@@ -20,18 +20,6 @@ def enforce_rank2(F: np.ndarray) -> np.ndarray:
     return U @ np.diag([S[0], S[1], 0.0]) @ Vt
 
 
-def _hartley(x: np.ndarray):
-    """(centred and scaled points (N, 2), centroid c, scale s) of Hartley's normalization
-    (:func:`hartley_transform`: T x = s (x - c), mean distance sqrt(2) from the origin)."""
-    n = len(x)
-    c = np.full(n, 1.0 / n) @ x  # the mean (a product: faster than a reduction over axis 0)
-    p = x - c
-    d = np.hypot(p[:, 0], p[:, 1]).sum() / n
-    s = np.sqrt(2.0) / d if d > 0 else 1.0
-    p *= s
-    return p, c, s
-
-
 def _right_null_vector(M: np.ndarray) -> np.ndarray:
     """The right singular vector of the least singular value of M (n, 9), n >= 1."""
     _, _, Vt = np.linalg.svd(M, full_matrices=len(M) < 9)
@@ -40,8 +28,8 @@ def _right_null_vector(M: np.ndarray) -> np.ndarray:
 
 def eight_point(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """Normalized 8-point F from (N, 2) pixel points, N >= 8; x2^T F x1 = 0, rank 2, unit norm."""
-    p1, c1, s1 = _hartley(x1)
-    p2, c2, s2 = _hartley(x2)
+    p1, c1, s1 = hartley_parts(x1)
+    p2, c2, s2 = hartley_parts(x2)
     n = len(p1)
     # row i: kron(x2_i, x1_i) . vec_rowmajor(F) = x2_i^T F x1_i, with homogeneous coordinates 1
     M = np.empty((n, 3, 3))
@@ -50,16 +38,13 @@ def eight_point(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     M[:, 2, :2] = p1
     M[:, 2, 2] = 1.0
     F = enforce_rank2(_right_null_vector(M.reshape(n, 9)).reshape(3, 3))
-    # F in pixels: T2^T F T1 with T = [[s, 0, -s c], [0, s, -s c], [0, 0, 1]]
-    T1 = np.array([[s1, 0.0, -s1 * c1[0]], [0.0, s1, -s1 * c1[1]], [0.0, 0.0, 1.0]])
-    T2 = np.array([[s2, 0.0, -s2 * c2[0]], [0.0, s2, -s2 * c2[1]], [0.0, 0.0, 1.0]])
-    return normalize_matrix(T2.T @ F @ T1)
+    return normalize_matrix(similarity(c2, s2).T @ F @ similarity(c1, s1))  # F in pixels: T2^T F T1
 
 
 def dlt_homography(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """Normalized DLT H from (N, 2) pixel points, N >= 4; x2 ~ H x1, unit norm."""
-    p1, c1, s1 = _hartley(x1)
-    p2, c2, s2 = _hartley(x2)
+    p1, c1, s1 = hartley_parts(x1)
+    p2, c2, s2 = hartley_parts(x2)
     n = len(p1)
     # two rows of [x2]_x (x) x1^T per point (H&Z eq. 4.3), vec(H) row-major, homogeneous coordinates 1:
     # (0, -x1^T, v x1^T) and (x1^T, 0, -u x1^T)
@@ -74,6 +59,5 @@ def dlt_homography(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     M[1, :, 2, 2] = -p2[:, 0]
     H = _right_null_vector(M.reshape(2 * n, 9)).reshape(3, 3)
     # H in pixels: T2^-1 H T1, T2^-1 = [[1/s, 0, c], [0, 1/s, c], [0, 0, 1]]
-    T1 = np.array([[s1, 0.0, -s1 * c1[0]], [0.0, s1, -s1 * c1[1]], [0.0, 0.0, 1.0]])
     iT2 = np.array([[1.0 / s2, 0.0, c2[0]], [0.0, 1.0 / s2, c2[1]], [0.0, 0.0, 1.0]])
-    return normalize_matrix(iT2 @ H @ T1)
+    return normalize_matrix(iT2 @ H @ similarity(c1, s1))

@@ -15,7 +15,9 @@ import numpy as np
 
 __all__ = [
     "to_homogeneous",
+    "hartley_parts",
     "hartley_transform",
+    "similarity",
     "common_scale_transforms",
     "normalize_matrix",
     "normalize_vector",
@@ -27,12 +29,27 @@ def to_homogeneous(x: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.ones(len(x))])
 
 
+def hartley_parts(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Hartley's normalization of (N, 2) points as (T x for every point (N, 2), centroid c, scale s),
+    T x = s (x - c): centroid 0, mean distance sqrt(2) from the origin."""
+    n = len(x)
+    c = np.full(n, 1.0 / n) @ x  # the mean (a product: faster than a reduction over axis 0)
+    p = x - c
+    d = np.hypot(p[:, 0], p[:, 1]).sum() / n
+    s = float(np.sqrt(2.0) / d) if d > 0 else 1.0
+    p *= s
+    return p, c, s
+
+
+def similarity(c: np.ndarray, s: float) -> np.ndarray:
+    """T (3, 3) with T x = s (x - c) for inhomogeneous x."""
+    return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
+
+
 def hartley_transform(x: np.ndarray) -> np.ndarray:
     """Hartley's normalizing similarity T (3, 3) for (N, 2) points: T x has centroid 0, mean norm sqrt(2)."""
-    c = x.mean(axis=0)
-    d = np.sqrt(((x - c) ** 2).sum(axis=1)).mean()
-    s = np.sqrt(2.0) / d if d > 0 else 1.0
-    return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
+    _, c, s = hartley_parts(x)
+    return similarity(c, s)
 
 
 def common_scale_transforms(x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -46,8 +63,7 @@ def common_scale_transforms(x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray,
     p1, p2 = x1 - c1, x2 - c2
     d = 0.5 * (w @ np.hypot(p1[:, 0], p1[:, 1]) + w @ np.hypot(p2[:, 0], p2[:, 1]))
     s = float(np.sqrt(2.0) / d) if d > 0 else 1.0
-    T1 = np.array([[s, 0.0, -s * c1[0]], [0.0, s, -s * c1[1]], [0.0, 0.0, 1.0]])
-    T2 = np.array([[s, 0.0, -s * c2[0]], [0.0, s, -s * c2[1]], [0.0, 0.0, 1.0]])
+    T1, T2 = similarity(c1, s), similarity(c2, s)
     return T1, T2, s
 
 
