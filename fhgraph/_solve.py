@@ -6,6 +6,7 @@ import enum
 from dataclasses import dataclass
 
 import gtsam
+import numpy as np
 
 from .options import SolverOptions
 
@@ -45,8 +46,18 @@ def lm_params(options: SolverOptions) -> gtsam.LevenbergMarquardtParams:
     return p
 
 
-def solve(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, options: SolverOptions) -> SolveOutput:
-    """Optimize ``graph`` from ``initial`` with ``gtsam.LevenbergMarquardtOptimizer``."""
+def solve(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, options: SolverOptions,
+          driver: str = "gtsam") -> SolveOutput:
+    """Optimize ``graph`` from ``initial`` by Levenberg-Marquardt.
+
+    ``driver="gtsam"``: ``gtsam.LevenbergMarquardtOptimizer``. ``driver="python"``: the same
+    algorithm with its outer loop in Python (:func:`_solve_python`), for graphs with many variables
+    (falls back to GTSAM's optimizer for ``diagonal_damping``).
+    """
+    if driver == "python" and not options.diagonal_damping:
+        return _solve_python(graph, initial, options)
+    if driver not in ("gtsam", "python"):
+        raise ValueError(f"driver: expected 'gtsam' or 'python', got {driver!r}")
     params = lm_params(options)
     history = []
 
@@ -67,3 +78,79 @@ def solve(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, options: Sol
                                            options.error_tolerance, history[-2], history[-1])
     status = Status.CONVERGED if converged else Status.MAX_ITERATIONS
     return SolveOutput(values=values, iterations=int(its), status=status, history=history)
+
+
+def _solve_python(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, options: SolverOptions) -> SolveOutput:
+    """``gtsam.LevenbergMarquardtOptimizer``'s algorithm (identity damping, fixed lambda factor) with
+    the loop in Python; GTSAM linearizes, eliminates and retracts.
+
+    Why: inside GTSAM's optimizer the values live in C++, and every call of a Python
+    ``CustomFactor`` gets a fresh Python copy of all of them, so one pass over the graph costs
+    factors x variables; a graph linearized from Python passes the caller's own ``Values`` object
+    (measured in ``benchmarks/bench_viewgraph.py``, part 2b). The steps are GTSAM's (``tryLambda``):
+    solve the system damped by lambda I; a step whose linearized cost change is positive is tried,
+    kept when the cost drops by more than 1e-3 of the predicted drop (then lambda / factor) and
+    otherwise lambda * factor, up to ``lambda_upper_bound``; the search stops when the cost change is
+    below ``relative_tolerance`` of the cost; convergence by ``gtsam.checkConvergence``.
+    """
+    o = options
+    values = initial
+    error = graph.error(values)
+    history = [error]
+    lam, iterations = o.lambda_initial, 0
+    dims = {k: len(v) for k, v in _tangent_zeros(values).items()}
+    if error <= o.error_tolerance:
+        return SolveOutput(values=values, iterations=0, status=Status.CONVERGED, history=history)
+    converged = False
+    while iterations < o.max_iterations and not converged:
+        linear = graph.linearize(values)
+        old_linear = linear.error(_vector_values({k: np.zeros(d) for k, d in dims.items()}))
+        new_values, new_error = values, error
+        while True:
+            damped = linear.clone()
+            s = np.sqrt(lam)
+            for k, d in dims.items():
+                damped.add(gtsam.JacobianFactor(k, s * np.eye(d), np.zeros(d), gtsam.noiseModel.Unit.Create(d)))
+            try:
+                delta = damped.optimize()
+            except RuntimeError:  # an indeterminant system: damp more
+                delta = None
+            success = stop = False
+            if delta is not None:
+                linear_change = old_linear - linear.error(delta)
+                if linear_change >= 0:
+                    trial = values.retract(delta)
+                    trial_error = graph.error(trial)
+                    change = error - trial_error
+                    if linear_change > np.finfo(float).eps * old_linear:
+                        success = change / linear_change > 1e-3  # GTSAM's minModelFidelity
+                    stop = abs(change) < o.relative_tolerance * error
+            if success:
+                new_values, new_error = trial, trial_error
+                lam = max(lam / o.lambda_factor, o.lambda_lower_bound)
+                break
+            if stop:
+                break
+            lam *= o.lambda_factor
+            if lam >= o.lambda_upper_bound:
+                break
+        iterations += 1
+        converged = gtsam.checkConvergence(o.relative_tolerance, o.absolute_tolerance, o.error_tolerance,
+                                           error, new_error)
+        values, error = new_values, new_error
+        history.append(error)
+    status = Status.CONVERGED if converged else Status.MAX_ITERATIONS
+    return SolveOutput(values=values, iterations=iterations, status=status, history=history)
+
+
+def _tangent_zeros(values: gtsam.Values) -> dict:
+    """Zero tangent vector per key of ``values``."""
+    zero = values.zeroVectors()
+    return {k: zero.at(k) for k in values.keys()}
+
+
+def _vector_values(vectors: dict) -> gtsam.VectorValues:
+    out = gtsam.VectorValues()
+    for k, v in vectors.items():
+        out.insert(k, v)
+    return out

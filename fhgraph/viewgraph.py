@@ -32,7 +32,10 @@ empirical to the predicted transfer variance is 1.69 and 2.85 with "none" (overc
 weights change the estimate only slightly (the points are reweighted, not removed).
 
 Elimination: GTSAM's COLAMD ordering on the sparse graph; pairs only share factors with pairs of
-common triplets, so the cost grows about linearly with the number of pairs for a sequence.
+common triplets, so the cost grows about linearly with the number of pairs for a sequence. The
+Levenberg-Marquardt loop over the linked graph runs in Python (``_solve.solve(driver="python")``,
+GTSAM's algorithm and iterates): inside GTSAM's optimizer every Python factor call would get a copy
+of all the graph's variables, which made one iteration cost factors x variables.
 """
 
 from __future__ import annotations
@@ -278,7 +281,7 @@ class ViewGraph:
             out = SolveOutput(values=initial, iterations=0, status=Status.CONVERGED if ok else Status.MAX_ITERATIONS,
                               history=[graph.error(initial)])
         else:
-            out = solve(graph, initial, opts)
+            out = solve(graph, initial, opts, driver="python")  # linear in the graph size (see _solve)
         final = [pr.read(out.values) for pr in problems]
         lg.params = final
         data_graph = lg.graph(with_links=False)
