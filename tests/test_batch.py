@@ -44,3 +44,26 @@ def test_bad_jobs_and_executor():
     x1, x2, labels = jobs(1)[0]
     with pytest.raises(ValueError, match=r"jobs\[1\]: labels: expected shape"):
         fhgraph.estimate_many([(x1, x2, labels), (x1, x2, labels[:-1])], progress=False)
+
+
+@pytest.mark.parametrize("chunksize", [None, 1, 2, 4, 100])
+def test_chunks_give_the_same_results_in_order(chunksize):
+    js = jobs(7)
+    serial = fhgraph.estimate_many(js, progress=False)
+    with cf.ThreadPoolExecutor(max_workers=2) as ex:
+        pooled = fhgraph.estimate_many(js, executor=ex, progress=False, chunksize=chunksize)
+    assert len(pooled) == len(js)
+    for a, b in zip(serial, pooled):
+        np.testing.assert_array_equal(b.F, a.F)
+        assert sorted(b.H) == sorted(a.H)
+
+
+def test_an_error_inside_a_chunk_names_its_job_and_bad_chunksize():
+    x1, x2, labels = jobs(1)[0]
+    js = [(x1, x2, labels)] * 4 + [(x1, x2, labels[:-1])]
+    with cf.ThreadPoolExecutor(max_workers=2) as ex:
+        with pytest.raises(ValueError, match=r"^jobs\[4\]: labels: expected shape"):
+            fhgraph.estimate_many(js, executor=ex, progress=False, chunksize=3)
+    for bad in (0, -1, 2.0, True):
+        with pytest.raises(ValueError, match="chunksize: expected a positive integer"):
+            fhgraph.estimate_many(js, progress=False, chunksize=bad)
