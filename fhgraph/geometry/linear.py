@@ -21,7 +21,14 @@ def enforce_rank2(F: np.ndarray) -> np.ndarray:
 
 
 def _right_null_vector(M: np.ndarray) -> np.ndarray:
-    """The right singular vector of the least singular value of M (n, 9), n >= 1."""
+    """The right singular vector of the least singular value of M (n, 9), n >= 1.
+
+    A tall M (over 1000 rows) is first reduced to the 9 x 9 triangle R of its QR factorization
+    (M^T M = R^T R: the same singular values and right singular vectors, with Householder's backward
+    stability): about half the time of an SVD of M, which would also form its n x 9 left singular
+    vectors (below 1000 rows the extra call costs more than it saves)."""
+    if len(M) > 1000:
+        M = np.linalg.qr(M, mode="r")
     _, _, Vt = np.linalg.svd(M, full_matrices=len(M) < 9)
     return Vt[-1]
 
