@@ -296,10 +296,17 @@ def scaling_worker(n: int, reps: int, seed: int, mode: str, traced: bool) -> dic
     hwm = _status_kib("VmHWM")
     maxrss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     times = [first]
-    for _ in range(reps - 1):
-        t0 = time.perf_counter()
-        run(sc)
-        times.append(_ms(t0, time.perf_counter()))
+    ids = sorted(int(k) for k in np.unique(sc.labels[sc.labels >= 0]))
+    lin, ref = [], []
+    for _ in range(max(reps - 1, 1)):
+        if reps > 1:
+            t0 = time.perf_counter()
+            run(sc)
+            times.append(_ms(t0, time.perf_counter()))
+        if mode == "default":  # PoseLib on the same matches, interleaved
+            _, _, t_lin, t_ref, _ = poselib_estimate(sc.x1, sc.x2, sc.labels, ids)
+            lin.append(t_lin)
+            ref.append(t_ref)
     traced_peak = None
     if traced:
         tracemalloc.start()
@@ -315,6 +322,8 @@ def scaling_worker(n: int, reps: int, seed: int, mode: str, traced: bool) -> dic
         "tracemalloc_peak_mib": traced_peak,
         "F_err_px": epipolar_error(r.F, sc.x1_true, sc.x2_true),
         "final_cost": r.final_cost,
+        "poselib_linear_ms": _stats(lin) if lin else None,
+        "poselib_refine_ms": _stats(ref) if ref else None,
     }
 
 
@@ -573,19 +582,28 @@ def markdown(res: dict) -> str:
               "Peak RSS = VmHWM (reset before the call) - VmRSS before the call; maxrss = getrusage "
               "increase (0 when the process peak was set earlier, e.g. by simulate); tracemalloc = peak "
               "of traced Python/numpy allocations (separate call; '-' = not run).", "",
+              "PoseLib (default mode only, interleaved with the estimates): its C++ refinement started from "
+              "the numpy linear estimates, as in section 1; x = the joint estimate's median time over it, "
+              "without and with the linear estimates counted on PoseLib's side.", "",
               "| mode | N | median ms | min ms | reps | iterations | ms per 1000 matches | peak RSS MiB | "
-              "maxrss MiB | tracemalloc MiB | F err px |",
-              "|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+              "maxrss MiB | tracemalloc MiB | F err px | PoseLib refine ms | x refine | x refine + linear |",
+              "|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in sc["rows"]:
             pr = r["peak_rss_delta_mib"]
             tm = r["tracemalloc_peak_mib"]
+            pl = ""
+            if r.get("poselib_refine_ms"):
+                t, ref, lin = r["time_ms"]["median"], r["poselib_refine_ms"]["median"], r["poselib_linear_ms"]["median"]
+                pl = f"{ref:.1f} | {t / ref:.1f} | {t / (ref + lin):.1f}"
+            else:
+                pl = "- | - | -"
             L.append(f"| {r['mode']} | {r['n']} | {r['time_ms']['median']:.1f} | {r['time_ms']['min']:.1f} | "
                      f"{r['reps']} | {r['iterations']} | {1e3 * r['time_ms']['median'] / r['n']:.2f} | "
                      f"{'n/a' if pr is None else f'{pr:.1f}'} | {r['maxrss_delta_mib']:.1f} | "
-                     f"{'-' if tm is None else f'{tm:.1f}'} | {r['F_err_px']:.4f} |")
+                     f"{'-' if tm is None else f'{tm:.1f}'} | {r['F_err_px']:.4f} | {pl} |")
         for k in sc["skipped"]:
             L.append(f"| {k['mode']} | {k['n']} | not run: {k['reason']}; extrapolated time "
-                     f"~{k['predicted_ms'] / 1e3:.0f} s | | | | | | | | |")
+                     f"~{k['predicted_ms'] / 1e3:.0f} s | | | | | | | | | | | |")
         L += [""] + [f"Fitted slope of log(time) vs log(N), {mode}: " + ", ".join(
             f"{k}: **{v:.2f}**" for k, v in fit.items()) for mode, fit in sc["slope_log_time_vs_log_N"].items()]
         L += ["", "![scaling](speed_scaling.png)", ""]
