@@ -6,9 +6,9 @@ in MiB, image quantities in pixels; sigma = 1 px everywhere.
 1. **Calibration Monte Carlo.** One fixed noise-free sequence, ``simulate_sequence(4, 2,
    points_per_plane=30, off_plane_points=30, step_degrees=15, sigma=0, rng=seed)``, gets ``--draws``
    fresh N(0, 1 px^2) noise draws (``SequenceScene.with_noise``). Each draw is put into the all-pairs
-   :class:`fhgraph.ViewGraph` (6 pairs, every point a track seen in all 4 views) and optimized three
-   ways: ``link=False`` ("unlinked", the per-pair estimates), ``links=("homography",)`` with
-   ``weighting="none"`` and with ``weighting="split"``. For the probe pairs (i, j) and both planes k,
+   :class:`fhgraph.ViewGraph` (6 pairs, every point a track seen in all 4 views) and optimized
+   four ways: ``link=False`` ("unlinked", the per-pair estimates), ``links=("homography",)`` with
+   ``weighting="none"``, ``"split"`` and ``"track"``. For the probe pairs (i, j) and both planes k,
    a few noise-free points x of plane k in view i are transferred, y = pi(H_k x), and compared with
    the true points of view j (x_true[j] = H_k,true x exactly), e = y - x_true[j]; the prediction
    C = ``result.pairs[(i, j)].covariance_transfer(k, x)`` (first order, px^2) is taken per draw.
@@ -24,7 +24,7 @@ in MiB, image quantities in pixels; sigma = 1 px everywhere.
    points) and the epipolar error of eq. (18), averaged over the 6 pairs (and planes) and the draws,
    and, per linked variant, the empirical MSE and the predicted variance relative to "unlinked" (the
    real accuracy gain of linking against the claimed one). The same draws are also solved with
-   tighter composition links (``link_sigma`` in ``link_sigma_sweep``, both weightings).
+   tighter composition links (``link_sigma`` in ``link_sigma_sweep``, every weighting).
 
 2. **Time and memory vs the number of pairs.** Modes: "linked" = ``ViewGraph.optimize(link=True,
    links=("homography",))``, "unlinked" = ``ViewGraph.optimize(link=False)``, "per_pair" = a loop of
@@ -115,15 +115,16 @@ VARIANTS = {  # name -> ViewGraph.optimize keyword arguments (the three compared
     "unlinked": {"link": False},
     "linked_none": {"link": True, "links": ("homography",), "weighting": "none"},
     "linked_split": {"link": True, "links": ("homography",), "weighting": "split"},
+    "linked_track": {"link": True, "links": ("homography",), "weighting": "track"},
 }
 MODES = ("per_pair", "unlinked", "linked")
 
 
 def calibration_variants(link_sigma_sweep) -> dict:
-    """VARIANTS plus, per swept link_sigma, linked "none" and "split" with that link_sigma."""
+    """VARIANTS plus, per swept link_sigma, the linked ones with that link_sigma."""
     out = dict(VARIANTS)
     for ls in link_sigma_sweep:
-        for w in ("none", "split"):
+        for w in ("none", "split", "track"):
             out[f"linked_{w}_ls{ls:g}"] = {"link": True, "links": ("homography",), "weighting": w, "link_sigma": ls}
     return out
 CONVERGED_REL = 1e-8  # "useful" LM iterations: until the cost is within this fraction of its final value
@@ -292,7 +293,7 @@ def calibration_verdict(cal: dict) -> dict:
     """Which linked weighting is closer to honest, how overconfident "none" is, and the accuracy gain
     of linking (empirical MSE, linked / unlinked) against the gain the predicted covariances claim."""
     v = cal["variants"]
-    closer = min(("linked_none", "linked_split"), key=lambda n: abs(np.log(v[n]["trace_ratio_mean"])))
+    closer = min(("linked_none", "linked_split", "linked_track"), key=lambda n: abs(np.log(v[n]["trace_ratio_mean"])))
 
     def honest(n):
         return bool(HONEST[0] <= v[n]["trace_ratio_mean"] <= HONEST[1]
@@ -309,6 +310,8 @@ def calibration_verdict(cal: dict) -> dict:
             "none_overconfidence_nees": v["linked_none"]["nees_mean"] / 2.0,
             "split_trace_ratio": v["linked_split"]["trace_ratio_mean"],
             "split_nees": v["linked_split"]["nees_mean"],
+            "track_trace_ratio": v["linked_track"]["trace_ratio_mean"],
+            "track_nees": v["linked_track"]["nees_mean"],
             "mse_linked_over_unlinked": {n: gains(n)[0] for n in v if n != "unlinked"},
             "pred_linked_over_unlinked": {n: gains(n)[1] for n in v if n != "unlinked"}}
 
@@ -887,11 +890,12 @@ def markdown(res: dict) -> str:
         for n in vd["mse_linked_over_unlinked"]:
             L.append(f"| {n} | {vd['mse_linked_over_unlinked'][n]:.3f} | {vd['pred_linked_over_unlinked'][n]:.3f} |")
         L += ["", f"**Verdict:** honest (trace ratio and NEES / 2 within {HONEST[0]}-{HONEST[1]}): "
-                  f"{', '.join(hon) if hon else 'none of the variants'}. Of the two linked weightings, "
-                  f"\"{vd['closer_linked_weighting']}\" is closer to honest: split has trace ratio "
+                  f"{', '.join(hon) if hon else 'none of the variants'}. Of the three linked weightings, "
+                  f"\"{vd['closer_linked_weighting']}\" is the closest to honest: weighting=\"none\" is "
+                  f"overconfident by a factor {vd['none_overconfidence_trace']:.2f} in the transfer variance "
+                  f"(NEES / 2 = {vd['none_overconfidence_nees']:.2f}), \"split\" has trace ratio "
                   f"{vd['split_trace_ratio']:.2f} and NEES {vd['split_nees']:.2f} (< 1 / < 2: underconfident), "
-                  f"while weighting=\"none\" is overconfident by a factor {vd['none_overconfidence_trace']:.2f} in "
-                  f"the transfer variance (NEES / 2 = {vd['none_overconfidence_nees']:.2f}). The link_sigma rows "
+                  f"\"track\" {vd['track_trace_ratio']:.2f} and {vd['track_nees']:.2f}. The link_sigma rows "
                   "show how the accuracy (eq. 17) and the calibration change with tighter composition links "
                   "(default link_sigma = sigma = 1 px).", ""]
     sc = res.get("scaling")

@@ -25,11 +25,12 @@ over the pair's two views, of the number of pairs of the graph that contain the 
 * ``weighting="track"``: w = 2 / (m + 1) (= 2 / L for a track seen in L views of an all-pairs graph;
   1 for a single pair).
 
-Measured by Monte Carlo (``benchmarks/bench_viewgraph.py`` and the note of issue 5; all-pairs graphs of
-4 and 6 views, homography links, 60-100 noise draws, transfers of plane points): the ratio of the
-empirical to the predicted transfer variance is 1.69 and 2.85 with "none" (overconfident), 0.61 and
-0.61 with "split" (too cautious) and 0.89 and 1.01 with "track" (NEES 1.80 and 1.97 for 2 dof). The
-weights change the estimate only slightly (the points are reweighted, not removed).
+Measured by Monte Carlo (transfers of plane points, homography links): the ratio of the empirical
+to the predicted transfer variance is 1.83 with "none" (overconfident), 0.65 with "split" (too
+cautious) and 0.96 with "track" (NEES 1.90 for 2 dof) on the all-pairs graph of 4 views with 200
+noise draws of ``benchmarks/bench_viewgraph.py``; 1.69 / 2.85, 0.61 / 0.61 and 0.89 / 1.01 on
+all-pairs graphs of 4 / 6 views with 60-100 draws (the note of issue 5). The weights change the
+estimate only slightly (the points are reweighted, not removed).
 
 Elimination: GTSAM's COLAMD ordering on the sparse graph; pairs only share factors with pairs of
 common triplets, so the cost grows about linearly with the number of pairs for a sequence. The

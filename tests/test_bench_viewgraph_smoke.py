@@ -38,7 +38,7 @@ def test_smoke_run_writes_consistent_results(bench, tmp_path):
         assert math.isfinite(v["nees_mean"]) and v["nees_mean"] > 0, name
     assert cal["variants"]["unlinked"]["links"] == {"homography": 0, "transfer": 0}
     assert cal["variants"]["linked_none"]["links"]["homography"] > 0
-    assert cal["verdict"]["closer_linked_weighting"] in ("none", "split")
+    assert cal["verdict"]["closer_linked_weighting"] in ("none", "split", "track")
 
     rows = res["scaling"]["rows"]
     assert {(r["kind"], r["mode"]) for r in rows} == {(k, m) for k in ("all_pairs", "chain3") for m in bench.MODES}
