@@ -98,13 +98,14 @@ def _solve_python(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, opti
     error = graph.error(values)
     history = [error]
     lam, iterations = o.lambda_initial, 0
-    dims = {k: len(v) for k, v in _tangent_zeros(values).items()}
+    zero = values.zeroVectors()
+    dims = {k: len(zero.at(k)) for k in values.keys()}
     if error <= o.error_tolerance:
         return SolveOutput(values=values, iterations=0, status=Status.CONVERGED, history=history)
     converged = False
     while iterations < o.max_iterations and not converged:
         linear = graph.linearize(values)
-        old_linear = linear.error(_vector_values({k: np.zeros(d) for k, d in dims.items()}))
+        old_linear = linear.error(zero)
         new_values, new_error = values, error
         while True:
             damped = linear.clone()
@@ -142,15 +143,3 @@ def _solve_python(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, opti
     status = Status.CONVERGED if converged else Status.MAX_ITERATIONS
     return SolveOutput(values=values, iterations=iterations, status=status, history=history)
 
-
-def _tangent_zeros(values: gtsam.Values) -> dict:
-    """Zero tangent vector per key of ``values``."""
-    zero = values.zeroVectors()
-    return {k: zero.at(k) for k in values.keys()}
-
-
-def _vector_values(vectors: dict) -> gtsam.VectorValues:
-    out = gtsam.VectorValues()
-    for k, v in vectors.items():
-        out.insert(k, v)
-    return out

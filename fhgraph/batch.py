@@ -66,7 +66,8 @@ def estimate_many(jobs, *, method: str = "joint", sigma=1.0, parameterization: s
     if isinstance(jobs, (str, bytes)) or not hasattr(jobs, "__iter__"):
         raise TypeError(f"jobs: expected an iterable of (x1, x2, labels) tuples, got {type(jobs).__name__}")
     jobs = list(jobs)
-    if chunksize is not None and (isinstance(chunksize, bool) or not isinstance(chunksize, numbers.Integral) or chunksize < 1):
+    if chunksize is not None and (isinstance(chunksize, bool) or not isinstance(chunksize, numbers.Integral)
+                                  or chunksize < 1):
         raise ValueError(f"chunksize: expected a positive integer or None, got {chunksize!r}")
     for n, job in enumerate(jobs):
         if not isinstance(job, (tuple, list)) or len(job) != 3:
