@@ -11,8 +11,9 @@ p), its own data factors and gauge prior. With ``link=True`` the pairs are tied 
   views i and j, (F_ik x_i) x (F_jk x_j), against the observed x_k, pixels, noise ``sigma`` (as
   GTSAM's TransferFactor), each point whitened for the noise of all three observations (to first
   order, with weights fixed at the per-pair estimates: near-parallel epipolar lines amplify noise).
-  Used only where the three camera centres are far from collinear: when the epipoles of views i and j in view k are less than ``min_transfer_angle`` degrees apart (seen
-  from a pinhole of focal length equal to the image extent), the triplet is skipped and reported in
+  Used only where the three camera centres are far from collinear: when the epipoles of views i
+  and j in view k are less than ``min_transfer_angle`` degrees apart (seen from a pinhole of focal
+  length equal to the image extent), the triplet is skipped and reported in
   ``ViewGraphResult.skipped`` (forward motion along a corridor is the typical case).
 
 Weighting. Each image observation enters every pair that uses it, so the pairwise data terms count
