@@ -11,6 +11,8 @@ Variables (keys from :class:`Keys`, never assembled by hand):
 Factors are thin wrappers (``gtsam.CustomFactor``) around the batched numpy residuals of
 :mod:`fhgraph.geometry.sampson`; one factor holds all points of one kind (the points on no plane, or
 the points of one plane), its Jacobians are analytic and vectorized and only filled when GTSAM asks.
+A factor with more than COMPRESS_MIN_ROWS residual rows hands GTSAM an equivalent square system
+(the same cost and normal equations) instead of one row per point residual.
 All residuals are computed in the common-scale normalized frame (see
 :func:`fhgraph.geometry.common_scale_transforms`) with an isotropic noise model of sigma * s.
 """
@@ -143,6 +145,15 @@ class Model:
         return H, (None if Dt is None else self._blocks(Dt, (2, self.mdim, 3)))
 
 
+#: A data factor with more residual rows than this gives GTSAM an equivalent square system instead of
+#: its rows (see :func:`_compressed`): GTSAM's copying, whitening and elimination of the rows costs
+#: about 0.7 us per row and linearization (measured: 72 ms of a 190 ms estimate at 100,000 matches),
+#: the Gram matrix that replaces them a fraction of that; below, the extra eigendecomposition costs
+#: more than it saves (measured: 5% slower at 250-500 rows per factor, even at 500-1000, 6% faster at
+#: 1000-2000, 21% at 25,000-50,000).
+COMPRESS_MIN_ROWS = 1000
+
+
 def _assign(H, Dt, Jt, dims):
     """GTSAM's Jacobian blocks (rows x dim, column-major views) from Dt (dims, 9) and Jt (9, rows)."""
     full = Dt @ Jt
@@ -152,64 +163,113 @@ def _assign(H, Dt, Jt, dims):
         i += d
 
 
-def _epipolar_error(model: Model, term: EpipolarTerm, weights, this, values, H):
+def _compressed(H, Dt, G, dims):
+    """An equivalent square system for GTSAM: blocks of W_J into H, returns w_r.
+
+    G (10, 10) is the Gram matrix of [J; r^T] in the space of vec(M) (J (9, rows) the Jacobian by
+    vec(M), r the residual rows). With K = diag(Dt, 1) the Gram matrix of [J_p; r^T] by the factor's
+    tangent space (J_p = Dt J) is K G K^T; any W = [W_J, w_r] with W^T W = K G K^T (here from its
+    eigendecomposition) gives |w_r + W_J d|^2 = |r + J_p^T d|^2 for every step d. So the cost
+    (|w_r| = |r|), the Gauss-Newton system and the linearized cost change that LM uses, and the
+    information that ``gtsam.Marginals`` sees, are those of the rows themselves.
+    """
+    p = Dt.shape[0]
+    K = np.zeros((p + 1, 10))
+    K[:p, :9] = Dt
+    K[p, 9] = 1.0
+    lam, U = np.linalg.eigh(K @ G @ K.T)
+    W = np.sqrt(np.maximum(lam, 0.0))[:, None] * U.T
+    i = 0
+    for n, d in enumerate(dims):
+        H[n] = W[:, i:i + d]
+        i += d
+    return W[:, p]
+
+
+def _norm_only(r: np.ndarray, p: int) -> np.ndarray:
+    """A (p + 1)-vector with the norm of r: the compressed factor's error away from linearization."""
+    out = np.zeros(p + 1)
+    out[0] = np.sqrt(np.vdot(r, r))
+    return out
+
+
+def _epipolar_error(model: Model, term: EpipolarTerm, weights, compress, this, values, H):
     want = H is not None
     F, Dt = model.F_lin(values, want)
     if not want:
         r = term.residuals(F)
-        return r if weights is None else r * weights
+        r = r if weights is None else r * weights
+        return _norm_only(r, 2 + model.mdim) if compress else r
     r, J = term.linearize(F)  # J (9, N)
     if weights is not None:
         r = r * weights
         J = J * weights
+    if compress:
+        A = np.vstack([J, r])
+        return _compressed(H, Dt, A @ A.T, (2, model.mdim))
     _assign(H, Dt, J, (2, model.mdim))
     return r
 
 
-def _homography_error(evaluate, term: HomographyTerm, weights, dims, this, values, H):
+def _homography_error(evaluate, term: HomographyTerm, weights, dims, compress, this, values, H):
     want = H is not None
     Hm, Dt = evaluate(values, want)
     if not want:
         r = term.residuals(Hm)  # (2, N): residual rows ordered first components, then second
-        return (r if weights is None else r * weights).ravel()
+        r = (r if weights is None else r * weights).ravel()
+        return _norm_only(r, sum(dims)) if compress else r
     r, J = term.linearize(Hm)  # (2, 9, N)
     if weights is not None:
         r = r * weights
         J = J * weights
+    if compress:
+        A = np.empty((2, 10, r.shape[1]))
+        A[:, :9], A[:, 9] = J, r
+        return _compressed(H, Dt, A[0] @ A[0].T + A[1] @ A[1].T, dims)
     _assign(H, Dt, J.transpose(1, 0, 2).reshape(9, -1), dims)
     return r.ravel()
+
+
+def _noise(rows: int, dim: int, sigma: float):
+    """(noise model, compress?) of a data factor with ``rows`` residual rows on ``dim`` tangent dims."""
+    compress = rows > COMPRESS_MIN_ROWS
+    return gtsam.noiseModel.Isotropic.Sigma(dim + 1 if compress else rows, sigma), compress
 
 
 def epipolar_factor(model: Model, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
     """Sampson epipolar residuals (14) of all (N, 2) points x1, x2 (normalized frame), one factor.
 
     ``weights`` (N,) multiplies each point's residual (square roots of IRLS weights); it is read at
-    every evaluation, so it may be updated in place between solves.
+    every evaluation, so it may be updated in place between solves. Above COMPRESS_MIN_ROWS points
+    the factor's rows are an equivalent square system (:func:`_compressed`), not one per point.
     """
-    noise = gtsam.noiseModel.Isotropic.Sigma(len(x1), sigma)
-    return gtsam.CustomFactor(noise, model.F_keys(), partial(_epipolar_error, model, EpipolarTerm(x1, x2), weights))
+    noise, compress = _noise(len(x1), 2 + model.mdim, sigma)
+    return gtsam.CustomFactor(noise, model.F_keys(), partial(_epipolar_error, model, EpipolarTerm(x1, x2), weights,
+                                                             compress))
 
 
 def homography_factor(model: Model, k: int, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
-    """Sampson homography residuals (15) of the points of plane k (position), 2 rows per point."""
-    noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(x1), sigma)
+    """Sampson homography residuals (15) of the points of plane k (position), 2 rows per point (or,
+    above COMPRESS_MIN_ROWS rows, an equivalent square system)."""
+    dims = (2, model.mdim, 3)
+    noise, compress = _noise(2 * len(x1), sum(dims), sigma)
 
     def evaluate(values, want):
         return model.H_lin(values, k, want)
 
     return gtsam.CustomFactor(noise, model.H_keys(k), partial(_homography_error, evaluate, HomographyTerm(x1, x2),
-                                                              weights, (2, model.mdim, 3)))
+                                                              weights, dims, compress))
 
 
 def free_homography_factor(key: int, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
     """Sampson residuals (15) of a free homography vec(H) (9-vector variable ``key``)."""
-    noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(x1), sigma)
+    noise, compress = _noise(2 * len(x1), 9, sigma)
 
     def evaluate(values, want):
         return values.atVector(key).reshape(3, 3), (_EYE9T if want else None)
 
     return gtsam.CustomFactor(noise, [key], partial(_homography_error, evaluate, HomographyTerm(x1, x2), weights,
-                                                    (9,)))
+                                                    (9,), compress))
 
 
 def _linear_error(blocks, d, this, values, H):

@@ -2,7 +2,9 @@ import gtsam
 import numpy as np
 import pytest
 
+import fhgraph
 from fhgraph import factors as fac
+from fhgraph.simulate import simulate
 from fhgraph.testing import max_jacobian_error
 
 
@@ -102,3 +104,53 @@ def test_keys_are_distinct_across_pairs_and_planes():
     k0, k1 = fac.Keys(0), fac.Keys(1)
     ks = [k0.e, k0.R, k0.A, k0.v(0), k0.v(1), k0.h(0), k1.e, k1.R, k1.v(0), k1.h(0)]
     assert len(set(ks)) == len(ks)
+
+
+def _information(f, v):
+    """The Gram matrix of [A | b] of a factor's linearization: what LM and Marginals use of it."""
+    A, b = f.linearize(v).jacobian()
+    M = np.column_stack([A, b])
+    return M.T @ M
+
+
+@pytest.mark.parametrize("parameterization", ["reduced", "full"])
+def test_compressed_factors_are_the_same_least_squares_problem(rng, parameterization, monkeypatch):
+    """Above COMPRESS_MIN_ROWS a data factor hands GTSAM a square system instead of its rows: the same
+    error, and the same normal equations, right-hand side and linearized cost at every linearization."""
+    keys, v = values(rng, parameterization, free=True)
+    model = fac.Model(keys, parameterization, 1)
+    x1, x2 = rng.normal(size=(40, 2)), rng.normal(size=(40, 2))
+    w = rng.uniform(0.2, 1.0, 40)
+    builders = [
+        lambda: fac.epipolar_factor(model, x1, x2, 0.3),
+        lambda: fac.epipolar_factor(model, x1, x2, 0.3, weights=w),
+        lambda: fac.homography_factor(model, 1, x1, x2, 0.3),
+        lambda: fac.homography_factor(model, 0, x1, x2, 0.3, weights=w),
+        lambda: fac.free_homography_factor(keys.h(1), x1, x2, 0.3),
+    ]
+    for build in builders:
+        monkeypatch.setattr(fac, "COMPRESS_MIN_ROWS", 10**9)
+        rows = build()
+        monkeypatch.setattr(fac, "COMPRESS_MIN_ROWS", 0)
+        square = build()
+        assert square.dim() == sum(2 if k == keys.e else len(v.atVector(k)) for k in square.keys()) + 1
+        assert square.dim() < rows.dim()
+        assert square.error(v) == pytest.approx(rows.error(v), rel=1e-12)
+        Ga, Gb = _information(rows, v), _information(square, v)
+        np.testing.assert_allclose(Gb, Ga, rtol=1e-9, atol=1e-9 * np.abs(Ga).max())
+
+
+def test_estimate_with_compressed_factors_is_the_same_estimate(monkeypatch):
+    sc = simulate(3, points_per_plane=60, off_plane_points=60, sigma=1.0, rng=12)
+    a = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+    monkeypatch.setattr(fac, "COMPRESS_MIN_ROWS", 50)  # every data factor of this scene compressed
+    b = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+    assert b._state["problem"].graph().at(0).dim() == 9  # e (2) + R (6) + 1
+    assert b.iterations == a.iterations
+    np.testing.assert_allclose(b.F, a.F, atol=1e-10)
+    for k in a.H:
+        np.testing.assert_allclose(b.H[k], a.H[k], atol=1e-10)
+    assert b.final_cost == pytest.approx(a.final_cost, rel=1e-10)
+    C = a.covariance_F()
+    np.testing.assert_allclose(b.covariance_F(), C, rtol=1e-6, atol=1e-12 * np.abs(C).max())
+    np.testing.assert_allclose(b.covariance_transfer(1, sc.x1[:3]), a.covariance_transfer(1, sc.x1[:3]), rtol=1e-6)
