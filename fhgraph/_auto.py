@@ -32,7 +32,7 @@ import numpy as np
 from ._errors import DegenerateError
 from .geometry import sampson_F, sampson_H
 
-__all__ = ["estimate_auto"]
+__all__ = ["estimate_auto", "robust_sigma"]
 
 _LN4 = math.log(4.0)
 
@@ -55,6 +55,99 @@ def _scores(r, x1, x2, sigma, t_F, t_H, rule="gric"):
     out_cost = t_F / sigma**2 + 3 * _LN4
     total = float(np.sum(np.where(inl, best, out_cost)))
     return lab, inl, total
+
+
+#: the noise levels (pixels) a robust F is first sought at by :func:`robust_sigma`, in turn
+_SIGMA_PROBES = (2.0, 8.0)
+
+
+def robust_sigma(x1, x2, *, level: float = 0.99, detection=None) -> float:
+    """The noise level (pixels per coordinate) of raw matches, for ``sigma="estimate"`` with
+    ``labels=None``: the scale of the signed Sampson distances to a robust F.
+
+    A robust F at a generous noise level (2 px, then 8 px if too few matches agree) gives signed
+    Sampson distances r_i, about N(0, sigma^2) for the matches it explains. sigma is then the robust
+    scale 1.4826 median |r_i| over the matches within 3 sigma, iterated from the probe level to its
+    fixed point (wrong matches lie far outside and drop out); at most 20 rounds, at least 1e-3 px.
+    Then the same once more with a robust F found at the threshold of that sigma. When one
+    homography explains 90% or more of the matches that F explains (a planar scene), sigma comes
+    from the homography's Sampson errors instead (:func:`_planar_scale`).
+    """
+    from .options import as_options
+    from .planes import PlaneDetectionOptions, _robust_F, inlier_thresholds
+
+    opts = as_options(detection, PlaneDetectionOptions)
+    if len(x1) < 8:
+        raise DegenerateError(f"x1, x2: {len(x1)} matches; sigma='estimate' needs at least 8 to find F robustly "
+                              "(pass sigma in pixels and label the planes yourself, or use "
+                              "fhgraph.estimate_homography)")
+
+    def scale(F, s):  # the fixed point of s = 1.4826 median |r| over |r| < 3 s, from s
+        r = np.sqrt(sampson_F(F, x1, x2))
+        for _ in range(20):
+            near = r < 3.0 * s
+            if near.sum() < 8:
+                return None
+            s_new = max(1.4826 * float(np.median(r[near])), 1e-3)
+            done = abs(s_new - s) <= 1e-3 * s
+            s = s_new
+            if done:
+                break
+        return s if np.sum(r < 3.0 * s) >= 8 else None
+
+    for probe in _SIGMA_PROBES:
+        F = _robust_F(x1, x2, inlier_thresholds(probe, level)[0], 0.999, opts)
+        s = None if F is None else scale(F, probe)
+        if s is None:
+            continue
+        # the probe's F was refined on every match within its generous bound, wrong ones near their
+        # epipolar lines included: once more at the scale found, which such matches no longer bias
+        F2 = _robust_F(x1, x2, inlier_thresholds(s, level)[0], 0.999, opts)
+        s2 = None if F2 is None else scale(F2, s)
+        F, s = (F2, s2) if s2 is not None else (F, s)
+        return _planar_scale(x1, x2, F, s, probe, level) or s
+    raise DegenerateError("sigma='estimate': no robust F explains 8 or more of the matches at a noise level of "
+                          f"up to {_SIGMA_PROBES[-1]:g} px, so the noise level cannot be estimated; pass sigma in "
+                          "pixels")
+
+
+def _planar_scale(x1, x2, F, s_F, probe, level):
+    """The noise level from one homography when the scene looks planar, else None.
+
+    In a planar scene F is not determined and its Sampson distances, fitted to noise, understate
+    sigma (by about 0.6 in simulations). The dominant homography (OpenCV's MAGSAC at the ``probe``
+    level) gives sigma_H, the fixed point of sqrt(median S_H / (2 ln 2)) over the matches within the
+    99.73% bound of chi2_2 (S_H / sigma^2 ~ chi2_2 on the plane). The scene counts as planar when
+    sigma_H <= 2.5 s_F (the homography's errors are noise, not parallax: low-parallax pairs of a
+    sequence give 4-9x) and the homography explains 90% or more of the matches that F explains at
+    sigma_H."""
+    import cv2
+
+    from .planes import inlier_thresholds
+
+    try:
+        H, _ = cv2.findHomography(x1.astype(np.float64), x2.astype(np.float64), cv2.USAC_MAGSAC,
+                                  float(np.sqrt(inlier_thresholds(probe, level)[1])), maxIters=2000,
+                                  confidence=0.999)
+    except cv2.error:
+        return None
+    if H is None or not np.all(np.isfinite(H)):
+        return None
+    sH = sampson_H(H, x1, x2)
+    sigma = probe
+    for _ in range(20):
+        near = sH < 11.83 * sigma**2
+        if near.sum() < 8:
+            return None
+        new = max(float(np.sqrt(np.median(sH[near]) / (2.0 * math.log(2.0)))), 1e-3)
+        done = abs(new - sigma) <= 1e-3 * sigma
+        sigma = new
+        if done:
+            break
+    if sigma > 2.5 * s_F:
+        return None
+    t_F, t_H = inlier_thresholds(sigma, level)
+    return sigma if np.sum(sH < t_H) >= 0.9 * np.sum(sampson_F(F, x1, x2) < t_F) else None
 
 
 def estimate_auto(x1, x2, *, estimate_fn, sigma: float, level: float = 0.99, min_points: int = 8,

@@ -232,6 +232,16 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
             "estimate": the a posteriori sigma^2 = final_cost / dof with dof = N_off + 2 sum_k N_k -
             (7 + 3n) (joint); for "separate" each model gets its own, cost / (N - 7) for F (on all
             points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then the joint or F value.
+            With labels=None, "estimate" measures the noise level before any threshold is set: the
+            robust scale of the Sampson distances to a robust F (:func:`fhgraph._auto.robust_sigma`),
+            used for the detection and the estimate, and reported as ``result.sigma``. Detection
+            thresholds scale with sigma: a sigma well above the corners' noise merges planes and
+            bends F (Corridor, 55 pairs, mean Zhang distance to the calibrated F: 8.12 px at sigma 1,
+            5.84 at 0.5, 5.09 with "estimate", 5.04 for F alone), while real planes that are not
+            flat at that noise level (facades) split (AdelaideRMF-H: 20.8% of the hand labels
+            missed with "estimate", 5.3% at sigma 1; its F is closer to the hand inliers: median
+            Sampson distance 0.230 against 0.276 px). For the best F use "estimate"; to segment
+            planes, a sigma that matches how flat they are.
         parameterization: "reduced" (eqs. 7, 9: 9 + 3n parameters) or "full" (eqs. 3, 4: 12 + 3n);
             only used by method="joint".
         initial: optional warm start: {"F": (3, 3), "H": {plane id: (3, 3)}} (either part may be
@@ -405,13 +415,14 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
 
     from ._auto import estimate_auto
 
-    if sigma == "estimate":
-        raise ValueError("sigma: 'estimate' cannot be used with labels=None (the detection thresholds need "
-                         "sigma in pixels)")
     if initial is not None:
         raise ValueError("initial: not supported with labels=None")
     if method == "linear" and robust is not None:
         raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
+    if sigma == "estimate":  # from the matches themselves, before any threshold is set
+        from ._auto import robust_sigma
+
+        sigma = robust_sigma(x1, x2, detection=detection)
     r, labels, inl = estimate_auto(x1, x2, estimate_fn=estimate, sigma=sigma, detection=detection, rng=rng,
                                    method=method, parameterization=parameterization, options=options,
                                    priors=priors, robust=robust)

@@ -52,8 +52,6 @@ def test_gric_assignment_option_and_bad_options():
     assert (a.labels >= 0).sum() < (b.labels >= 0).sum()  # GRIC leaves more points off the planes
     with pytest.raises(ValueError, match="assignment: expected one of 'energy', 'chi2', 'gric'"):
         fhgraph.estimate(x1, x2, None, detection={"assignment": "mdl"})
-    with pytest.raises(ValueError, match="sigma: 'estimate' cannot be used with labels=None"):
-        fhgraph.estimate(x1, x2, None, sigma="estimate")
 
 
 def test_labels_none_rng_seeds_the_detection():
@@ -82,3 +80,47 @@ def test_labels_none_on_a_scene_without_planes():
     r = fhgraph.estimate(sc.x1, sc.x2, None, sigma=1.0)
     assert r.H == {} or sum((r.labels >= 0)) < 0.2 * len(sc.x1)
     assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 1.0
+
+
+@pytest.mark.parametrize("sigma", [0.2, 1.0, 2.5])
+def test_robust_sigma_measures_the_noise_of_contaminated_matches(sigma):
+    """sigma='estimate' with labels=None: the noise level of matches with 25% wrong ones, from the
+    matches alone, within 25% of the truth (3 planes and points off them, every seed)."""
+    from fhgraph._auto import robust_sigma
+
+    for seed in range(3):
+        sc = simulate(3, sigma=sigma, points_per_plane=60, off_plane_points=60, rng=100 + seed)
+        rng = np.random.default_rng(seed)
+        x1, x2 = sc.x1.copy(), sc.x2.copy()
+        bad = rng.choice(len(x1), len(x1) // 4, replace=False)
+        x2[bad] = rng.uniform(-256, 256, (len(bad), 2))
+        assert robust_sigma(x1, x2) == pytest.approx(sigma, rel=0.25)
+
+
+def test_labels_none_with_estimated_sigma_matches_the_true_sigma():
+    sc0 = simulate(3, sigma=0.3, points_per_plane=60, off_plane_points=60, rng=5)
+    rng = np.random.default_rng(5)
+    no = len(sc0.x1) // 3
+    x1 = np.vstack([sc0.x1, rng.uniform(-256, 256, (no, 2))])
+    x2 = np.vstack([sc0.x2, rng.uniform(-256, 256, (no, 2))])
+    truth = np.r_[sc0.labels, np.full(no, -1)]
+    auto = fhgraph.estimate(x1, x2, None, sigma="estimate")
+    known = fhgraph.estimate(x1, x2, None, sigma=0.3)
+    assert auto.sigma == pytest.approx(0.3, rel=0.25)
+    assert misclassification(auto.labels, truth) <= misclassification(known.labels, truth) + 0.03
+    # a sigma 3x too large merges what the estimated one keeps apart, or at least is no better
+    loose = fhgraph.estimate(x1, x2, None, sigma=1.0)
+    assert misclassification(auto.labels, truth) <= misclassification(loose.labels, truth) + 0.03
+    e_auto = epipolar_error(auto.F, sc0.x1_true, sc0.x2_true)
+    e_known = epipolar_error(known.F, sc0.x1_true, sc0.x2_true)
+    assert e_auto < 1.2 * e_known
+
+
+def test_estimated_sigma_needs_enough_matches_and_an_epipolar_geometry():
+    rng = np.random.default_rng(0)
+    x1, x2 = rng.uniform(0, 500, (7, 2)), rng.uniform(0, 500, (7, 2))
+    with pytest.raises(fhgraph.DegenerateError, match="7 matches; sigma='estimate' needs at least 8"):
+        fhgraph.estimate(x1, x2, None, sigma="estimate")
+    sc = simulate(1, sigma=0.5, points_per_plane=40, off_plane_points=0, rng=3)  # one plane: no epipole
+    with pytest.raises(fhgraph.DegenerateError):
+        fhgraph.estimate(sc.x1, sc.x2, None, sigma="estimate")
