@@ -124,6 +124,16 @@ def read_matches(path, label_column=None):
     return a[:, 0:2], a[:, 2:4], (a[:, 4] if label_column else None)
 
 
+def _sigma_arg(text: str):
+    """--sigma: a number of pixels or 'estimate'."""
+    if text == "estimate":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of pixels or 'estimate', got {text!r}") from None
+
+
 def _estimate(args) -> int:
     import fhgraph
 
@@ -201,7 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--labels", metavar="COLUMN", help="column (CSV) or array (NPZ) of plane labels, -1 = none")
     g.add_argument("--no-planes", action="store_true", help="estimate F alone")
     e.add_argument("--method", choices=["joint", "separate", "linear"], default="joint")
-    e.add_argument("--sigma", type=float, default=1.0)
+    e.add_argument("--sigma", type=_sigma_arg, default=1.0,
+                   help="noise, px, or 'estimate' (from the matches; the best F from raw matches)")
     e.add_argument("--covariance", action="store_true", help="also write the covariances")
     e.add_argument("--seed", type=int, default=0,
                    help="seed of the automatic plane and outlier detection (without --labels or --no-planes)")

@@ -49,6 +49,17 @@ def test_estimate_detects_planes_without_labels(tmp_path, scene):
     assert json.loads(out2.read_text())["labels"] == json.loads(out.read_text())["labels"]  # the default seed is 0
 
 
+def test_estimate_with_sigma_estimate_and_a_bad_sigma(tmp_path, scene, capsys):
+    write_csv(tmp_path / "m.csv", scene, labels=False)
+    out = tmp_path / "r.json"
+    assert main(["estimate", str(tmp_path / "m.csv"), "--sigma", "estimate", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["sigma"] == pytest.approx(0.5, rel=0.25) and len(d["H"]) == 2
+    with pytest.raises(SystemExit):
+        main(["estimate", str(tmp_path / "m.csv"), "--sigma", "half", "--json", str(out)])
+    assert "expected a number of pixels or 'estimate', got 'half'" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("extra,message", [
     ("1,2,3,abc,0", "line 122: column 'y2': expected a number, got 'abc'"),
     ("1,2,nan,4,0", "line 122: column 'x2': NaN or inf"),
