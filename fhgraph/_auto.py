@@ -69,9 +69,9 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None) -> float:
     Sampson distances r_i, about N(0, sigma^2) for the matches it explains. sigma is then the robust
     scale 1.4826 median |r_i| over the matches within 3 sigma, iterated from the probe level to its
     fixed point (wrong matches lie far outside and drop out); at most 20 rounds, at least 1e-3 px.
-    Then the same once more with a robust F found at the threshold of that sigma. When one
-    homography explains 90% or more of the matches that F explains (a planar scene), sigma comes
-    from the homography's Sampson errors instead (:func:`_planar_scale`).
+    Then the same once more with a robust F found at the threshold of that sigma. When the scene
+    looks planar (:func:`_planar_scale`: the dominant homography's errors are noise, not parallax,
+    and it explains 90% of what F explains), sigma comes from the homography's Sampson errors.
     """
     from .options import as_options
     from .planes import PlaneDetectionOptions, _robust_F, inlier_thresholds
@@ -83,17 +83,7 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None) -> float:
                               "fhgraph.estimate_homography)")
 
     def scale(F, s):  # the fixed point of s = 1.4826 median |r| over |r| < 3 s, from s
-        r = np.sqrt(sampson_F(F, x1, x2))
-        for _ in range(20):
-            near = r < 3.0 * s
-            if near.sum() < 8:
-                return None
-            s_new = max(1.4826 * float(np.median(r[near])), 1e-3)
-            done = abs(s_new - s) <= 1e-3 * s
-            s = s_new
-            if done:
-                break
-        return s if np.sum(r < 3.0 * s) >= 8 else None
+        return _fixed_scale(sampson_F(F, x1, x2), s, 9.0, lambda m: 1.4826 * math.sqrt(m))
 
     for probe in _SIGMA_PROBES:
         F = _robust_F(x1, x2, inlier_thresholds(probe, level)[0], 0.999, opts)
@@ -109,6 +99,23 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None) -> float:
     raise DegenerateError("sigma='estimate': no robust F explains 8 or more of the matches at a noise level of "
                           f"up to {_SIGMA_PROBES[-1]:g} px, so the noise level cannot be estimated; pass sigma in "
                           "pixels")
+
+
+def _fixed_scale(d2: np.ndarray, start: float, bound: float, to_sigma) -> float | None:
+    """The fixed point of sigma = to_sigma(median of the squared errors d2 below bound sigma^2),
+    from ``start`` (at most 20 rounds, relative change 1e-3; at least 1e-3 px); None when fewer
+    than 8 errors stay below the bound."""
+    sigma = start
+    for _ in range(20):
+        near = d2 < bound * sigma**2
+        if near.sum() < 8:
+            return None
+        new = max(float(to_sigma(float(np.median(d2[near])))), 1e-3)
+        done = abs(new - sigma) <= 1e-3 * sigma
+        sigma = new
+        if done:
+            break
+    return sigma if np.sum(d2 < bound * sigma**2) >= 8 else None
 
 
 def _planar_scale(x1, x2, F, s_F, probe, level):
@@ -134,17 +141,8 @@ def _planar_scale(x1, x2, F, s_F, probe, level):
     if H is None or not np.all(np.isfinite(H)):
         return None
     sH = sampson_H(H, x1, x2)
-    sigma = probe
-    for _ in range(20):
-        near = sH < 11.83 * sigma**2
-        if near.sum() < 8:
-            return None
-        new = max(float(np.sqrt(np.median(sH[near]) / (2.0 * math.log(2.0)))), 1e-3)
-        done = abs(new - sigma) <= 1e-3 * sigma
-        sigma = new
-        if done:
-            break
-    if sigma > 2.5 * s_F:
+    sigma = _fixed_scale(sH, probe, 11.83, lambda m: math.sqrt(m / (2.0 * math.log(2.0))))
+    if sigma is None or sigma > 2.5 * s_F:
         return None
     t_F, t_H = inlier_thresholds(sigma, level)
     return sigma if np.sum(sH < t_H) >= 0.9 * np.sum(sampson_F(F, x1, x2) < t_F) else None

@@ -122,5 +122,9 @@ def test_estimated_sigma_needs_enough_matches_and_an_epipolar_geometry():
     with pytest.raises(fhgraph.DegenerateError, match="7 matches; sigma='estimate' needs at least 8"):
         fhgraph.estimate(x1, x2, None, sigma="estimate")
     sc = simulate(1, sigma=0.5, points_per_plane=40, off_plane_points=0, rng=3)  # one plane: no epipole
-    with pytest.raises(fhgraph.DegenerateError):
+    from fhgraph._auto import robust_sigma
+
+    # from the plane's homography: a robust F fitted to a planar scene would give about 0.28 px
+    assert robust_sigma(sc.x1, sc.x2) == pytest.approx(0.5, rel=0.2)
+    with pytest.raises(fhgraph.DegenerateError, match="lie on plane"):
         fhgraph.estimate(sc.x1, sc.x2, None, sigma="estimate")
