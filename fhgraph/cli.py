@@ -34,7 +34,10 @@ def _run_sequence(seq, args, image_size=None) -> int:
     if pair[0] == pair[1]:
         raise CLIError("--pair: expected two different views")
     pair = tuple(sorted(pair))
-    opts = EvaluationOptions(sigma=args.sigma, samples=args.samples, plane_threshold=args.plane_threshold)
+    if args.detect_sigma is not None and args.planes != "2d":
+        raise CLIError("--detect-sigma: only used with --planes 2d")
+    opts = EvaluationOptions(sigma=args.sigma, samples=args.samples, plane_threshold=args.plane_threshold,
+                             detect_sigma=args.detect_sigma)
     if args.linked and args.planes != "3d":
         raise CLIError("--linked: needs global plane labels from the 3D points (--planes 3d)")
     doc = evaluate_sequence(seq, planes=args.planes, image_size=image_size, options=opts,
@@ -184,6 +187,9 @@ def _add_eval_args(p):
     p.add_argument("--planes", choices=["3d", "2d"], default="3d",
                    help="plane labels from RANSAC on the 3D points (global) or per-pair 2D detection")
     p.add_argument("--sigma", type=float, default=0.5, help="corner noise, px (default 0.5)")
+    p.add_argument("--detect-sigma", type=_sigma_arg, default=None,
+                   help="with --planes 2d: the detection's noise level, px, or 'estimate' (per pair, from "
+                        "its matches); default: --sigma")
     p.add_argument("--samples", type=int, default=50_000, help="Zhang distance samples each way")
     p.add_argument("--plane-threshold", type=float, default=None,
                    help="3D plane RANSAC distance, world units (default: 0.1 at the Corridor's scale)")

@@ -16,6 +16,9 @@ the 3D points (global ids); ``planes="2d"`` detects planes in each pair's matche
 (:func:`fhgraph.detect_planes`). Either way, each pair's labels are then verified by the
 homography itself in pixels (:func:`fhgraph.verify_labels`): a point whose Sampson error (15) exceeds
 sigma^2 chi2_2(level) goes back to -1, and planes left with fewer than 8 points are dropped.
+The 2D detection's noise level matters: on the Corridor the matches show about 0.24 px, and
+detecting at the evaluation's 0.5 px merges planes (mean distance to CALI: SIMU 5.79 against LM
+5.09); ``detect_sigma="estimate"`` (per pair, from its matches) gives SIMU 5.05.
 """
 
 from __future__ import annotations
@@ -56,6 +59,8 @@ class EvaluationOptions:
     skipped. min_plane_points: a plane needs this many verified points in a pair to be used.
     plane_threshold: 3D RANSAC distance in world units (None: :func:`default_plane_threshold`).
     samples: Zhang distance samples each way. seed: seeds the plane RANSAC and the Zhang sampling.
+    detect_sigma: planes="2d" only: the noise level of the detection and the verification, pixels,
+    or "estimate" (per pair, from its matches: :func:`fhgraph._auto.robust_sigma`); None: sigma.
     """
 
     sigma: float = 0.5
@@ -65,6 +70,12 @@ class EvaluationOptions:
     plane_threshold: float | None = None
     samples: int = 50_000
     seed: int = 0
+    detect_sigma: float | str | None = None
+
+    def __post_init__(self):
+        d = self.detect_sigma
+        if d is not None and d != "estimate" and (isinstance(d, bool) or not isinstance(d, (int, float)) or not d > 0):
+            raise ValueError(f"detect_sigma: expected a positive number of pixels, 'estimate' or None, got {d!r}")
 
 
 def default_plane_threshold(X: np.ndarray) -> float:
@@ -112,16 +123,23 @@ def evaluate_pair(seq, i: int, j: int, labels_global, planes: str, opts: Evaluat
     from .planes import detect_planes, verify_labels
 
     x1, x2, rows = seq.pair(i, j)
+    s_det = opts.sigma
     if planes == "3d":
         given = labels_global[rows].copy()
     else:
-        given = detect_planes(x1, x2, sigma=opts.sigma, rng=opts.seed)
-    labels, _ = verify_labels(x1, x2, given, sigma=opts.sigma, level=opts.level)
+        if opts.detect_sigma == "estimate":
+            from ._auto import robust_sigma
+
+            s_det = robust_sigma(x1, x2)
+        elif opts.detect_sigma is not None:
+            s_det = float(opts.detect_sigma)
+        given = detect_planes(x1, x2, sigma=s_det, rng=opts.seed)
+    labels, _ = verify_labels(x1, x2, given, sigma=s_det, level=opts.level)
     for k in np.unique(labels[labels >= 0]):
         if np.sum(labels == k) < opts.min_plane_points:
             labels[labels == k] = -1
     rec = {"views": [int(i), int(j)], "points": int(len(rows)), "tracks": rows.tolist(),
-           "labels": labels.tolist(),
+           "labels": labels.tolist(), "detect_sigma": float(s_det),
            "plane_points": {str(k): int((labels == k).sum()) for k in np.unique(labels[labels >= 0])},
            "plane_points_given": {str(k): int((given == k).sum()) for k in np.unique(given[given >= 0])},
            "F": {}, "H": {}, "distance": {}, "epipole_error": {}, "f_error": {}, "h_error": {}, "pairwise": {}}

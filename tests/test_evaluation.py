@@ -141,3 +141,22 @@ def test_corridor_example_main(monkeypatch, capsys):
     spec.loader.exec_module(mod)
     assert mod.main(["--samples", "1000", "--no-progress"]) == 0
     assert "Table II" in capsys.readouterr().out
+
+
+def test_2d_detection_at_the_estimated_noise_level(capsys):
+    """--planes 2d --detect-sigma estimate: each pair's planes are detected at the noise level its
+    matches show (well below the evaluation's 0.5 px on the Corridor), and verified at it."""
+    pairs = [(3, 4), (1, 4)]
+    a = evaluate_sequence(corridor(), planes="2d", pairs=pairs, progress=False,
+                          options=EvaluationOptions(samples=2000, detect_sigma="estimate"))
+    b = evaluate_sequence(corridor(), planes="2d", pairs=pairs, progress=False,
+                          options=EvaluationOptions(samples=2000))
+    for ra, rb in zip(a["pairs"], b["pairs"]):
+        assert 0.05 < ra["detect_sigma"] < 0.4 and rb["detect_sigma"] == 0.5
+        # a tighter noise level keeps fewer points on the planes
+        assert sum(ra["plane_points"].values()) < sum(rb["plane_points"].values())
+    for bad in (0.0, -1.0, "auto", True):
+        with pytest.raises(ValueError, match="detect_sigma"):
+            EvaluationOptions(detect_sigma=bad)
+    assert main(["corridor", "--detect-sigma", "estimate", "--no-progress"]) == 2
+    assert "--detect-sigma: only used with --planes 2d" in capsys.readouterr().err
