@@ -60,6 +60,8 @@ belong to one static scene, so one F relates them).
    * ``ours_joint_planes``: the same on the detected plane points only (F from the compatible
      homographies alone);
    * ``ours_auto``: ``fhgraph.estimate(x1, x2, None, sigma=--sigma).F`` when available;
+   * ``ours_auto_estimate``: the same with ``sigma="estimate"`` (the noise level measured per scene
+     from the matches), when the installed fhgraph supports it;
    * ``opencv_magsac``: ``cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, 2.576 sigma, 0.999, 10000)``
      (MAGSAC++ reads the threshold as an upper bound of the noise);
    * ``poselib``: ``poselib.estimate_fundamental(x1, x2, {"max_epipolar_error": 2.576 sigma,
@@ -141,8 +143,8 @@ KNOBS = (
     ("confidence=0.99", {}, {"confidence": 0.99}),
     ("min_points=12", {}, {"min_points": 12}),
 )
-F_METHODS = ("ours_robust", "ours_joint", "ours_joint_planes", "ours_auto", "opencv_magsac", "poselib",
-             "reference")
+F_METHODS = ("ours_robust", "ours_joint", "ours_joint_planes", "ours_auto", "ours_auto_estimate", "opencv_magsac",
+             "poselib", "reference")
 CONFIDENCE = 0.999
 F_ITERATIONS = 10_000
 
@@ -222,6 +224,18 @@ def _estimate_params() -> set:
         return set(inspect.signature(fhgraph.estimate).parameters)
     except (TypeError, ValueError):
         return set()
+
+
+def _estimate_sigma_supported() -> bool:
+    """Whether the installed fhgraph takes sigma="estimate" with labels=None (this version does)."""
+    x = np.random.default_rng(0).uniform(0, 100, (4, 2))
+    try:
+        fhgraph.estimate(x, x, None, sigma="estimate")
+    except fhgraph.DegenerateError:
+        return True  # too few matches: the option itself is accepted
+    except ValueError:
+        return False
+    return True
 
 
 def auto_takes_rng() -> bool:
@@ -339,7 +353,7 @@ def diagnostics(scenes, data, sigma, runs, sigmas) -> dict:
             "oracle_planes_mean_by_sigma": floor}
 
 
-def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache) -> dict:
+def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache, estimate_cache=None) -> dict:
     """Sampson distances of the hand-labelled inliers under each method's F (see the module docstring)."""
     import cv2
     import poselib
@@ -350,7 +364,8 @@ def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache) -> dict:
     unknown = sorted(set(pl_opts) - set(poselib.RansacOptions()))
     if unknown:  # PoseLib ignores unknown keys silently
         raise ValueError(f"poselib ransac options: unknown key(s) {unknown}")
-    methods = [m for m in F_METHODS if m != "ours_auto" or auto_cache is not None]
+    methods = [m for m in F_METHODS if (m != "ours_auto" or auto_cache is not None)
+               and (m != "ours_auto_estimate" or estimate_cache is not None)]
     out = {m: {} for m in methods}
     failures = {m: [] for m in methods}
     for s in scenes:
@@ -374,6 +389,11 @@ def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache) -> dict:
                 Fs["ours_auto"] = None if res is None else res.F
                 if res is None:
                     failures["ours_auto"].append(f"{s} run {r}: estimate(x1, x2, None) failed")
+            if estimate_cache is not None:
+                res = estimate_cache.get(s, x1, x2, r)
+                Fs["ours_auto_estimate"] = None if res is None else res.F
+                if res is None:
+                    failures["ours_auto_estimate"].append(f"{s} run {r}: estimate(x1, x2, None, sigma='estimate') failed")
             F_cv, _ = cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, thr, CONFIDENCE, F_ITERATIONS)
             Fs["opencv_magsac"] = F_cv[:3] if F_cv is not None and F_cv.shape[0] >= 3 else None
             F_pl, _ = poselib.estimate_fundamental(x1, x2, {**pl_opts, "seed": r}, {})
@@ -631,6 +651,15 @@ def main(argv=None) -> dict:
         print("fhgraph.estimate(x1, x2, None) ...", flush=True)
         det["estimate(None)"] = run_config(scenes, data, args.runs,
                                            lambda s, x1, x2, r: cache.labels(s, x1, x2, r))
+        estimate_cache = _AutoCache("estimate") if _estimate_sigma_supported() else None
+        if estimate_cache is not None:
+            print("fhgraph.estimate(x1, x2, None, sigma='estimate') ...", flush=True)
+            det["estimate(None), sigma=estimate"] = run_config(scenes, data, args.runs,
+                                                               lambda s, x1, x2, r: estimate_cache.labels(s, x1, x2, r))
+            res["auto_estimate"]["sigma_estimated"] = {
+                s: float(np.mean([estimate_cache.get(s, *data[s][:2], r).sigma for r in range(args.runs)
+                                  if estimate_cache.get(s, *data[s][:2], r) is not None] or [float("nan")]))
+                for s in scenes}
         fields = {f.name for f in dataclasses.fields(PlaneDetectionOptions)}
         if not args.quick and "assignment" in fields and "detection" in _estimate_params():
             print("fhgraph.estimate(x1, x2, None, detection={'assignment': 'gric'}) ...", flush=True)
@@ -640,7 +669,8 @@ def main(argv=None) -> dict:
         print("diagnostics ...", flush=True)
         res["diagnostics"] = diagnostics(scenes, data, sig, args.runs, sigmas)
     print("F accuracy ...", flush=True)
-    res["f_accuracy"] = f_accuracy(scenes, data, sig, args.runs, labels_store, cache if ok else None)
+    res["f_accuracy"] = f_accuracy(scenes, data, sig, args.runs, labels_store, cache if ok else None,
+                                   estimate_cache if ok else None)
     res["auto_estimate"]["failures"] = cache.errors
     res["meta"]["wall_s"] = time.perf_counter() - t_all
     out_dir.mkdir(parents=True, exist_ok=True)
