@@ -238,9 +238,9 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
             thresholds scale with sigma: a sigma well above the corners' noise merges planes and
             bends F (Corridor, 55 pairs, mean Zhang distance to the calibrated F: 8.12 px at sigma 1,
             5.84 at 0.5, 5.09 with "estimate", 5.04 for F alone), while real planes that are not
-            flat at that noise level (facades) split (AdelaideRMF-H: 20.8% of the hand labels
+            flat at that noise level (facades) split (AdelaideRMF-H: 21.0% of the hand labels
             missed with "estimate", 5.3% at sigma 1; its F is closer to the hand inliers: median
-            Sampson distance 0.230 against 0.276 px). For the best F use "estimate"; to segment
+            Sampson distance 0.228 against 0.277 px). For the best F use "estimate"; to segment
             planes, a sigma that matches how flat they are.
         parameterization: "reduced" (eqs. 7, 9: 9 + 3n parameters) or "full" (eqs. 3, 4: 12 + 3n);
             only used by method="joint".
