@@ -154,3 +154,37 @@ def test_estimate_with_compressed_factors_is_the_same_estimate(monkeypatch):
     C = a.covariance_F()
     np.testing.assert_allclose(b.covariance_F(), C, rtol=1e-6, atol=1e-12 * np.abs(C).max())
     np.testing.assert_allclose(b.covariance_transfer(1, sc.x1[:3]), a.covariance_transfer(1, sc.x1[:3]), rtol=1e-6)
+
+
+def _pair_values(rng, v, pair, parameterization, n_planes=2):
+    keys = fac.Keys(pair)
+    v.insert(keys.e, gtsam.Unit3(rng.normal(size=3)))
+    v.insert(keys.A if parameterization == "full" else keys.R, rng.normal(size=9 if parameterization == "full" else 6))
+    for k in range(n_planes):
+        v.insert(keys.v(k), rng.normal(size=3))
+    return keys
+
+
+def _similarity(rng):
+    s, c = rng.uniform(0.5, 2.0), rng.normal(size=2)
+    return np.array([[s, 0, -s * c[0]], [0, s, -s * c[1]], [0, 0, 1.0]])
+
+
+@pytest.mark.parametrize("parameterization", ["reduced", "full"])
+def test_link_factor_jacobians_match_central_differences(rng, parameterization):
+    """The ViewGraph's links: homography composition (H_ik x against H_jk H_ij x) and epipolar
+    transfer ((F_ik x_i) x (F_jk x_j) against x_k, whitened), through each pair's pixel model."""
+    v = gtsam.Values()
+    pms = []
+    for pair, j in ((0, 2), (1, 0), (2, 1)):
+        keys = _pair_values(rng, v, pair, parameterization)
+        pms.append(fac.PixelModel(fac.Model(keys, parameterization, j), _similarity(rng), _similarity(rng)))
+    pm_ij, pm_jk, pm_ik = pms
+    x = rng.normal(size=(6, 2))
+    f = fac.homography_composition_factor(pm_ij, 0, pm_jk, 1, pm_ik, 0, x, 0.7)
+    assert len(f.keys()) == 9 and max_jacobian_error(f, v) < 1e-6
+    xi, xj, xk = rng.normal(size=(3, 5, 2))
+    W = np.linalg.cholesky(np.linalg.inv(np.eye(2) + 0.3 * np.eye(2)))[None].repeat(5, axis=0)
+    for weights in (None, W):
+        f = fac.epipolar_transfer_factor(pm_ik, pm_jk, xi, xj, xk, 0.7, weights)
+        assert len(f.keys()) == 4 and max_jacobian_error(f, v) < 1e-6
