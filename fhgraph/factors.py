@@ -425,46 +425,41 @@ class PixelModel:
         self.KF = par.kron_I3(T2.T) @ np.kron(np.eye(3), T1.T)  # vec(T2^T F T1) = KF vec(F)
         self.KH = par.kron_I3(self.iT2) @ np.kron(np.eye(3), T1.T)  # vec(T2^-1 H T1) = KH vec(H)
 
-    def F(self, values, jac: bool):
-        F, dF = self.model.F(values, jac)
-        Fp = self.T2.T @ F @ self.T1
-        return Fp, (None if dF is None else [self.KF @ D for D in dF])
+    def F_lin(self, values, jac: bool):
+        """(F in pixels, the transposed Jacobian of its vec by F_keys() stacked, (dims, 9))."""
+        F, Dt = self.model.F_lin(values, jac)
+        return self.T2.T @ F @ self.T1, (None if Dt is None else Dt @ self.KF.T)
 
-    def H(self, values, k: int, jac: bool):
-        H, dH = self.model.H(values, k, jac)
-        Hp = self.iT2 @ H @ self.T1
-        return Hp, (None if dH is None else [self.KH @ D for D in dH])
-
-
-def _project_jac(y: np.ndarray, X: np.ndarray):
-    """pi(M X) for homogeneous y = M X (M, 3), and d pi / d vec(M) (M, 2, 9)."""
-    p, J = _dehomogenize(y)
-    return p, np.einsum("mab,mc->mabc", J, X).reshape(len(X), 2, 9)
+    def H_lin(self, values, k: int, jac: bool):
+        """(H in pixels, the transposed Jacobian of its vec by all of H_keys(k) stacked, (dims, 9))."""
+        H, Dt = self.model.H_lin(values, k, jac)
+        return self.iT2 @ H @ self.T1, (None if Dt is None else Dt @ self.KH.T)
 
 
-def _composition_error(pm_ij, k_ij, pm_jk, k_jk, pm_ik, k_ik, x, slots, this, values, H):
+def _by_outer(J: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """(2M, 9) rows J_m[a] (x) Z_m: d pi_a / d vec(M) for pi(M z_m) with J_m = d pi / d (M z_m)."""
+    return (J[:, :, :, None] * Z[:, None, None, :]).reshape(-1, 9)
+
+
+def _composition_error(pm_ij, k_ij, pm_jk, k_jk, pm_ik, k_ik, X, slots, dims, this, values, H):
     want = H is not None
-    Hij, dij = pm_ij.H(values, k_ij, want)
-    Hjk, djk = pm_jk.H(values, k_jk, want)
-    Hik, dik = pm_ik.H(values, k_ik, want)
-    X = np.column_stack([x, np.ones(len(x))])
+    Hij, Gij = pm_ij.H_lin(values, k_ij, want)
+    Hjk, Gjk = pm_jk.H_lin(values, k_jk, want)
+    Hik, Gik = pm_ik.H_lin(values, k_ik, want)
     Y = X @ Hij.T  # H_ij x, homogeneous in view j
-    yd, Jd = _project_jac(X @ Hik.T, X)
-    yc, Jc = _project_jac(Y @ Hjk.T, X)  # d pi(Hjk Hij x) / d vec(Hjk Hij)
+    yd, Jd = _dehomogenize(X @ Hik.T)  # directly to view k
+    yc, Jc = _dehomogenize(Y @ Hjk.T)  # through view j: H_jk H_ij x
     r = (yd - yc).ravel()
     if want:
-        M = len(x)
-        Jd = Jd.reshape(2 * M, 9)
-        Jc = Jc.reshape(2 * M, 9)
-        dG_dHjk = np.kron(np.eye(3), Hij.T)  # vec(Hjk Hij) = (I kron Hij^T) vec(Hjk)
-        dG_dHij = par.kron_I3(Hjk)
+        # d r / d vec(H_ik) = Jd (x) x; d r / d vec(H_jk) = -Jc (x) y; d r / d vec(H_ij) = -(Jc H_jk) (x) x
+        parts = ((Gik, _by_outer(Jd, X)), (Gjk, -_by_outer(Jc, Y)), (Gij, -_by_outer(Jc @ Hjk, X)))
         blocks = {}
-        for D, key in zip(dik, pm_ik.model.H_keys(k_ik)):
-            blocks[key] = blocks.get(key, 0) + Jd @ D
-        for D, key in zip(djk, pm_jk.model.H_keys(k_jk)):
-            blocks[key] = blocks.get(key, 0) - Jc @ dG_dHjk @ D
-        for D, key in zip(dij, pm_ij.model.H_keys(k_ij)):
-            blocks[key] = blocks.get(key, 0) - Jc @ dG_dHij @ D
+        for (G, A), keys in zip(parts, dims):
+            B = A @ G.T  # (2M, sum of the pair's tangent dims)
+            i = 0
+            for key, d in keys:
+                blocks[key] = blocks.get(key, 0) + B[:, i:i + d]
+                i += d
         for n, key in enumerate(slots):
             H[n] = blocks[key]
     return r
@@ -479,9 +474,15 @@ def homography_composition_factor(pm_ij: PixelModel, k_ij: int, pm_jk: PixelMode
     for key in pm_ij.model.H_keys(k_ij) + pm_jk.model.H_keys(k_jk) + pm_ik.model.H_keys(k_ik):
         if key not in slots:
             slots.append(key)
+
+    def keys_dims(pm, k):  # (key, tangent dim) of the pair's H_k variables, in H_keys order
+        return list(zip(pm.model.H_keys(k), (2, pm.model.mdim, 3)))
+
+    dims = (keys_dims(pm_ik, k_ik), keys_dims(pm_jk, k_jk), keys_dims(pm_ij, k_ij))
+    X = np.column_stack([np.asarray(x, dtype=float), np.ones(len(x))])
     noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(x), sigma)
-    return gtsam.CustomFactor(noise, slots, partial(_composition_error, pm_ij, k_ij, pm_jk, k_jk, pm_ik, k_ik,
-                                                    np.asarray(x, dtype=float), slots))
+    return gtsam.CustomFactor(noise, slots, partial(_composition_error, pm_ij, k_ij, pm_jk, k_jk, pm_ik, k_ik, X,
+                                                    slots, dims))
 
 
 def transfer_whitening(Fik: np.ndarray, Fjk: np.ndarray, xi, xj) -> np.ndarray:
@@ -500,34 +501,33 @@ def transfer_whitening(Fik: np.ndarray, Fjk: np.ndarray, xi, xj) -> np.ndarray:
     return np.swapaxes(L, 1, 2)
 
 
-def _transfer_error(pm_ik, pm_jk, xi, xj, xk, W, slots, this, values, H):
-    want = H is not None
-    Fik, dik = pm_ik.F(values, want)
-    Fjk, djk = pm_jk.F(values, want)
-    Xi = np.column_stack([xi, np.ones(len(xi))])
-    Xj = np.column_stack([xj, np.ones(len(xj))])
-    l1, l2 = Xi @ Fik.T, Xj @ Fjk.T  # epipolar lines in view k
-    y = np.cross(l1, l2)
-    p, Jp = _dehomogenize(y)
-    Jp = np.einsum("mab,mbc->mac", W, Jp)
-    r = np.einsum("mab,mb->ma", W, p - xk).ravel()
-    if want:
-        # d y = d l1 x l2 + l1 x d l2 = -[l2]_x d l1 + [l1]_x d l2; d l = (I kron x^T) d vec(F)
-        def skews(L):
-            S = np.zeros((len(L), 3, 3))
-            S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -L[:, 2], L[:, 1], -L[:, 0]
-            S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = L[:, 2], -L[:, 1], L[:, 0]
-            return S
+def _skews(L: np.ndarray) -> np.ndarray:
+    """(M, 3, 3) cross-product matrices [l]_x of the rows of L (M, 3)."""
+    S = np.zeros((len(L), 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -L[:, 2], L[:, 1], -L[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = L[:, 2], -L[:, 1], L[:, 0]
+    return S
 
-        dl1 = np.einsum("ab,mc->mabc", np.eye(3), Xi).reshape(len(xi), 3, 9)
-        dl2 = np.einsum("ab,mc->mabc", np.eye(3), Xj).reshape(len(xj), 3, 9)
-        A1 = -np.einsum("mab,mbc->mac", Jp, np.einsum("mab,mbc->mac", skews(l2), dl1)).reshape(-1, 9)
-        A2 = np.einsum("mab,mbc->mac", Jp, np.einsum("mab,mbc->mac", skews(l1), dl2)).reshape(-1, 9)
+
+def _transfer_error(pm_ik, pm_jk, Xi, Xj, xk, W, slots, dims, this, values, H):
+    want = H is not None
+    Fik, Gik = pm_ik.F_lin(values, want)
+    Fjk, Gjk = pm_jk.F_lin(values, want)
+    l1, l2 = Xi @ Fik.T, Xj @ Fjk.T  # epipolar lines in view k
+    S1, S2 = _skews(l1), _skews(l2)
+    p, Jp = _dehomogenize((S1 @ l2[:, :, None])[:, :, 0])  # l1 x l2
+    r = (W @ (p - xk)[:, :, None]).ravel()
+    if want:
+        # d y = d l1 x l2 + l1 x d l2 = -[l2]_x d l1 + [l1]_x d l2, with d l1 = (I (x) x_i^T) d vec(F_ik)
+        Jw = W @ Jp
+        parts = ((Gik, _by_outer(-(Jw @ S2), Xi)), (Gjk, _by_outer(Jw @ S1, Xj)))
         blocks = {}
-        for D, key in zip(dik, pm_ik.model.F_keys()):
-            blocks[key] = blocks.get(key, 0) + A1 @ D
-        for D, key in zip(djk, pm_jk.model.F_keys()):
-            blocks[key] = blocks.get(key, 0) + A2 @ D
+        for (G, A), keys in zip(parts, dims):
+            B = A @ G.T
+            i = 0
+            for key, d in keys:
+                blocks[key] = blocks.get(key, 0) + B[:, i:i + d]
+                i += d
         for n, key in enumerate(slots):
             H[n] = blocks[key]
     return r
@@ -545,6 +545,9 @@ def epipolar_transfer_factor(pm_ik: PixelModel, pm_jk: PixelModel, xi, xj, xk, s
     for key in pm_ik.model.F_keys() + pm_jk.model.F_keys():
         if key not in slots:
             slots.append(key)
+    dims = tuple(list(zip(pm.model.F_keys(), (2, pm.model.mdim))) for pm in (pm_ik, pm_jk))
+    Xi = np.column_stack([np.asarray(xi, float), np.ones(len(xi))])
+    Xj = np.column_stack([np.asarray(xj, float), np.ones(len(xj))])
     noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(xi), sigma)
-    return gtsam.CustomFactor(noise, slots, partial(_transfer_error, pm_ik, pm_jk, np.asarray(xi, float),
-                                                    np.asarray(xj, float), np.asarray(xk, float), W, slots))
+    return gtsam.CustomFactor(noise, slots, partial(_transfer_error, pm_ik, pm_jk, Xi, Xj, np.asarray(xk, float),
+                                                    np.asarray(W, float), slots, dims))
