@@ -441,6 +441,21 @@ def _by_outer(J: np.ndarray, Z: np.ndarray) -> np.ndarray:
     return (J[:, :, :, None] * Z[:, None, None, :]).reshape(-1, 9)
 
 
+def _assign_links(H, parts, dims, slots):
+    """GTSAM's Jacobian blocks of a link from (G, A) per pair: A (rows, 9) = d r / d vec(M) of the
+    pair's matrix M, G (dims, 9) = d vec(M) / d (its variables) transposed; ``dims`` lists each
+    pair's (key, tangent dim) in G's order; blocks of a key in several pairs add up."""
+    blocks = {}
+    for (G, A), keys in zip(parts, dims):
+        B = A @ G.T  # (rows, sum of the pair's tangent dims)
+        i = 0
+        for key, d in keys:
+            blocks[key] = blocks.get(key, 0) + B[:, i:i + d]
+            i += d
+    for n, key in enumerate(slots):
+        H[n] = blocks[key]
+
+
 def _composition_error(pm_ij, k_ij, pm_jk, k_jk, pm_ik, k_ik, X, slots, dims, this, values, H):
     want = H is not None
     Hij, Gij = pm_ij.H_lin(values, k_ij, want)
@@ -452,16 +467,8 @@ def _composition_error(pm_ij, k_ij, pm_jk, k_jk, pm_ik, k_ik, X, slots, dims, th
     r = (yd - yc).ravel()
     if want:
         # d r / d vec(H_ik) = Jd (x) x; d r / d vec(H_jk) = -Jc (x) y; d r / d vec(H_ij) = -(Jc H_jk) (x) x
-        parts = ((Gik, _by_outer(Jd, X)), (Gjk, -_by_outer(Jc, Y)), (Gij, -_by_outer(Jc @ Hjk, X)))
-        blocks = {}
-        for (G, A), keys in zip(parts, dims):
-            B = A @ G.T  # (2M, sum of the pair's tangent dims)
-            i = 0
-            for key, d in keys:
-                blocks[key] = blocks.get(key, 0) + B[:, i:i + d]
-                i += d
-        for n, key in enumerate(slots):
-            H[n] = blocks[key]
+        _assign_links(H, ((Gik, _by_outer(Jd, X)), (Gjk, -_by_outer(Jc, Y)), (Gij, -_by_outer(Jc @ Hjk, X))),
+                      dims, slots)
     return r
 
 
@@ -485,28 +492,28 @@ def homography_composition_factor(pm_ij: PixelModel, k_ij: int, pm_jk: PixelMode
                                                     slots, dims))
 
 
-def transfer_whitening(Fik: np.ndarray, Fjk: np.ndarray, xi, xj) -> np.ndarray:
-    """(M, 2, 2) matrices W with W^T W = (A A^T + B B^T + I)^-1: the transfer residual's noise, in
-    units of the points' sigma, from the noise of x_i (A = d x_k / d x_i), x_j (B) and x_k (I)."""
-    Xi = np.column_stack([xi, np.ones(len(xi))])
-    Xj = np.column_stack([xj, np.ones(len(xj))])
-    l1, l2 = Xi @ Fik.T, Xj @ Fjk.T
-    p, Jp = _dehomogenize(np.cross(l1, l2))
-    # d y / d x_i = -[l2]_x F_ik[:, :2]; d y / d x_j = [l1]_x F_jk[:, :2]
-    S = lambda L: np.stack([np.cross(L, e) for e in np.eye(3)], axis=-1)  # noqa: E731  S(L) v = L x v
-    A = np.einsum("mab,mbc->mac", Jp, -np.einsum("mab,bc->mac", S(l2), Fik[:, :2]))
-    B = np.einsum("mab,mbc->mac", Jp, np.einsum("mab,bc->mac", S(l1), Fjk[:, :2]))
-    C = A @ np.swapaxes(A, 1, 2) + B @ np.swapaxes(B, 1, 2) + np.eye(2)
-    L = np.linalg.cholesky(np.linalg.inv(C))  # L L^T = C^-1, so W = L^T
-    return np.swapaxes(L, 1, 2)
-
-
 def _skews(L: np.ndarray) -> np.ndarray:
     """(M, 3, 3) cross-product matrices [l]_x of the rows of L (M, 3)."""
     S = np.zeros((len(L), 3, 3))
     S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -L[:, 2], L[:, 1], -L[:, 0]
     S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = L[:, 2], -L[:, 1], L[:, 0]
     return S
+
+
+def transfer_whitening(Fik: np.ndarray, Fjk: np.ndarray, xi, xj) -> np.ndarray:
+    """(M, 2, 2) matrices W with W^T W = (A A^T + B B^T + I)^-1: the transfer residual's noise, in
+    units of the points' sigma, from the noise of x_i (A = d x_k / d x_i), x_j (B) and x_k (I)."""
+    Xi = np.column_stack([xi, np.ones(len(xi))])
+    Xj = np.column_stack([xj, np.ones(len(xj))])
+    l1, l2 = Xi @ Fik.T, Xj @ Fjk.T
+    S1, S2 = _skews(l1), _skews(l2)
+    p, Jp = _dehomogenize((S1 @ l2[:, :, None])[:, :, 0])  # l1 x l2
+    # d y / d x_i = -[l2]_x F_ik[:, :2]; d y / d x_j = [l1]_x F_jk[:, :2]
+    A = Jp @ -(S2 @ Fik[:, :2])
+    B = Jp @ (S1 @ Fjk[:, :2])
+    C = A @ np.swapaxes(A, 1, 2) + B @ np.swapaxes(B, 1, 2) + np.eye(2)
+    L = np.linalg.cholesky(np.linalg.inv(C))  # L L^T = C^-1, so W = L^T
+    return np.swapaxes(L, 1, 2)
 
 
 def _transfer_error(pm_ik, pm_jk, Xi, Xj, xk, W, slots, dims, this, values, H):
@@ -520,16 +527,7 @@ def _transfer_error(pm_ik, pm_jk, Xi, Xj, xk, W, slots, dims, this, values, H):
     if want:
         # d y = d l1 x l2 + l1 x d l2 = -[l2]_x d l1 + [l1]_x d l2, with d l1 = (I (x) x_i^T) d vec(F_ik)
         Jw = W @ Jp
-        parts = ((Gik, _by_outer(-(Jw @ S2), Xi)), (Gjk, _by_outer(Jw @ S1, Xj)))
-        blocks = {}
-        for (G, A), keys in zip(parts, dims):
-            B = A @ G.T
-            i = 0
-            for key, d in keys:
-                blocks[key] = blocks.get(key, 0) + B[:, i:i + d]
-                i += d
-        for n, key in enumerate(slots):
-            H[n] = blocks[key]
+        _assign_links(H, ((Gik, _by_outer(-(Jw @ S2), Xi)), (Gjk, _by_outer(Jw @ S1, Xj))), dims, slots)
     return r
 
 
