@@ -332,6 +332,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         Fc, Hc = problem.FH(problem.read(out.values))
         params_c, j_c = _initial_params(Fc, Hc, method, parameterization)
         cand = dataclasses.replace(problem, j=j_c, gauge=params_c)
+        cand._terms = problem._terms  # the same points: the residual terms do not depend on j
         out_c = solve(cand.graph(), cand.values(params_c), opts)
         iterations += out_c.iterations
         better = out_c.history[-1] < out.history[-1] * (1.0 - 1e-12)
@@ -366,11 +367,12 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         # the solver's first error is (16) at the initial values (the gauge row is zero there)
         initial_cost = 2.0 * history[0] * sigma_used**2
     else:
-        F_init, H_init = to_pixels(params)
-        _, initial_cost = _cost_terms(F_init, H_init, ids, x1, x2, labels)
-    residuals, final_cost = _cost_terms(F, Hs, ids, x1, x2, labels)
+        initial_cost = float(np.sum(_point_residuals(problem, params, s) ** 2))
+    residuals = _point_residuals(problem, final, s)
+    final_cost = float(np.sum(residuals**2))
     robust_cost = float(np.sum(robust.rho(residuals))) if robust is not None else 0.0
-    e2 = normalize_vector(left_null_vector(F))
+    # F^T e2 = 0 exactly for e2 = T2^-1 e of the parameters (F = T2^T [e]_x A T1)
+    e2 = normalize_vector(iT2 @ final["e"])
     state = {"problem": problem, "params": final, "T1": T1, "T2": T2, "s": s, "cov_scale": 1.0}
     return TwoViewResult(
         F=F, H=dict(zip(ids, Hs)), e2=e2, labels=labels, inliers=np.ones(len(x1), bool), residuals=residuals,
@@ -382,17 +384,22 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
 
 def _point_distances(problem, values, s) -> dict:
     """Per point Sampson distances (pixels) of each factor's points, keyed like problem.weights."""
-    Fn, Hn = problem.FH(problem.read(values))
+    return {key: d / s for key, d in problem.distances(problem.read(values)).items()}
+
+
+def _point_residuals(problem, params, s) -> np.ndarray:
+    """Per point, in pixels, the Sampson distance of the term it contributes to the cost (16): F's
+    (14) for a point on no plane, its plane's (15) otherwise."""
+    d = problem.distances(params)
     off, planes = problem.masks()
-    out = {}
-    if problem.method == "joint":
-        if off.any():
-            out["off"] = np.sqrt(sampson_F(Fn, problem.x1[off], problem.x2[off])) / s
-    elif problem.method == "separate":
-        out["all"] = np.sqrt(sampson_F(Fn, problem.x1, problem.x2)) / s
+    res = np.empty(len(off))
+    if "off" in d:
+        res[off] = d["off"]
+    elif "all" in d:
+        res[off] = d["all"][off]
     for k, m in enumerate(planes):
-        out[k] = np.sqrt(sampson_H(Hn[k], problem.x1[m], problem.x2[m])) / s
-    return out
+        res[m] = d[k]
+    return res / s
 
 
 def _irls(problem, out, robust, s, opts):
@@ -433,30 +440,26 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
 
 def _estimate_sigma(problem, values, x1, x2, labels, ids, s):
     """A posteriori sigma (pixels) and, for separate estimates, per-model sigmas (normalized frame)."""
-    params = problem.read(values)
-    Fn, Hn = problem.FH(params)
+    d = problem.distances(problem.read(values))
     n = len(ids)
+    sizes = [len(d[k]) for k in range(n)]
     if problem.method == "joint":
-        off, _ = problem.masks()
-        cost = float(np.sum(sampson_F(Fn, problem.x1[off], problem.x2[off])))
-        cost += sum(float(np.sum(sampson_H(H, problem.x1[labels == pid], problem.x2[labels == pid])))
-                    for pid, H in zip(ids, Hn))
-        dof = int(off.sum()) + 2 * sum(int((labels == pid).sum()) for pid in ids) - (7 + 3 * n)
+        cost = sum(float(np.sum(r**2)) for r in d.values())
+        dof = len(d.get("off", ())) + 2 * sum(sizes) - (7 + 3 * n)
         if dof <= 0:
             raise ValueError(f"sigma='estimate': no redundancy ({dof} degrees of freedom); pass sigma in pixels")
         return float(np.sqrt(cost / dof)) / s, {}
     dof_F = len(x1) - 7
     if dof_F <= 0:
         raise ValueError("sigma='estimate': F has no redundancy (N - 7 <= 0); pass sigma in pixels")
-    sig_F = np.sqrt(float(np.sum(sampson_F(Fn, problem.x1, problem.x2))) / dof_F)
+    sig_F = float(np.sqrt(np.sum(d["all"] ** 2) / dof_F))
     models = {"F": sig_F}
-    for k, (pid, H) in enumerate(zip(ids, Hn)):
-        m = labels == pid
-        dof = 2 * int(m.sum()) - 8
+    for k, (pid, size) in enumerate(zip(ids, sizes)):
+        dof = 2 * size - 8
         if dof <= 0:
             raise ValueError(f"sigma='estimate': plane {pid} has no redundancy (2 N_k - 8 <= 0); pass sigma in pixels")
-        models[k] = np.sqrt(float(np.sum(sampson_H(H, problem.x1[m], problem.x2[m]))) / dof)
-    return float(sig_F) / s, models
+        models[k] = float(np.sqrt(np.sum(d[k] ** 2) / dof))
+    return sig_F / s, models
 
 
 def _linear_result(F, Hs, ids, x1, x2, labels, sigma) -> TwoViewResult:

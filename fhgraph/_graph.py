@@ -20,6 +20,7 @@ import numpy as np
 
 from . import factors as fac
 from .geometry import parameterization as par
+from .geometry.sampson import EpipolarTerm, HomographyTerm, HomographyTerms
 
 __all__ = ["PairProblem"]
 
@@ -41,6 +42,7 @@ class PairProblem:
     priors: list = field(default_factory=list)  # objects with .factors(problem) -> list of factors
     weights: dict = field(default_factory=dict)  # optional per-point sqrt weights: "off" or plane position
     model_sigmas: dict = field(default_factory=dict)  # separate only: "F" or plane position -> sigma
+    _terms: dict = field(default=None, init=False, repr=False, compare=False)  # see terms()
 
     @property
     def keys(self) -> fac.Keys:
@@ -54,23 +56,64 @@ class PairProblem:
         return off, [self.labels == pid for pid in self.plane_ids]
 
     # -- graph --------------------------------------------------------------------------------
+    def terms(self) -> dict:
+        """The residual terms of the data factors, keyed like ``weights``: "off" (joint: the points
+        on no plane, an EpipolarTerm) or "all" (separate: F on every point), and "planes" (joint: a
+        HomographyTerms of all planes) or plane positions k (separate, homography: a HomographyTerm
+        each). Built once per problem and shared by every graph built from it (not pickled)."""
+        if self._terms is None:
+            off, planes = self.masks()
+            t = {}
+            if self.method == "homography":
+                t[0] = HomographyTerm(self.x1, self.x2)
+            elif self.method == "joint":
+                if off.any():
+                    t["off"] = EpipolarTerm(self.x1[off], self.x2[off])
+                if planes:
+                    t["planes"] = HomographyTerms([self.x1[m] for m in planes], [self.x2[m] for m in planes])
+            else:
+                t["all"] = EpipolarTerm(self.x1, self.x2)
+                for k, m in enumerate(planes):
+                    t[k] = HomographyTerm(self.x1[m], self.x2[m])
+            self._terms = t
+        return self._terms
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_terms"] = None  # rebuilt on demand: its precomputed maps are 20x the points' size
+        return state
+
     def data_factors(self) -> list:
-        off, planes = self.masks()
-        model = self.model()
-        out = []
+        t, w, model = self.terms(), self.weights, self.model()
         if self.method == "homography":
-            return [fac.free_homography_factor(self.keys.h(0), self.x1, self.x2, self.sigma, self.weights.get(0))]
+            return [fac.free_homography_factor(self.keys.h(0), t[0], self.sigma, w.get(0))]
+        n = len(self.plane_ids)
         if self.method == "joint":
-            if off.any():
-                out.append(fac.epipolar_factor(model, self.x1[off], self.x2[off], self.sigma, self.weights.get("off")))
-            for k, m in enumerate(planes):
-                out.append(fac.homography_factor(model, k, self.x1[m], self.x2[m], self.sigma, self.weights.get(k)))
-        else:
-            sg = self.model_sigmas
-            out.append(fac.epipolar_factor(model, self.x1, self.x2, sg.get("F", self.sigma), self.weights.get("all")))
-            for k, m in enumerate(planes):
-                out.append(fac.free_homography_factor(self.keys.h(k), self.x1[m], self.x2[m], sg.get(k, self.sigma),
-                                                      self.weights.get(k)))
+            out = [fac.epipolar_factor(model, t["off"], self.sigma, w.get("off"))] if "off" in t else []
+            if n:
+                out += fac.homography_factors(model, t["planes"], list(range(n)), self.sigma,
+                                              [w.get(k) for k in range(n)])
+            return out
+        sg = self.model_sigmas
+        out = [fac.epipolar_factor(model, t["all"], sg.get("F", self.sigma), w.get("all"))]
+        out += [fac.free_homography_factor(self.keys.h(k), t[k], sg.get(k, self.sigma), w.get(k)) for k in range(n)]
+        return out
+
+    def distances(self, params: dict) -> dict:
+        """Per point Sampson distances (normalized frame) of each data factor's points at a parameter
+        set, keyed like ``weights`` ("off" or "all", plane positions k)."""
+        Fn, Hn = self.FH(params)
+        out = {}
+        for key, term in self.terms().items():
+            if key == "planes":
+                r = term.residuals(np.array(Hn))
+                d = np.hypot(r[0], r[1])
+                out.update({k: d[sl] for k, sl in enumerate(term.slices)})
+            elif key in ("off", "all"):
+                out[key] = np.abs(term.residuals(Fn))
+            else:
+                r = term.residuals(Hn[key])
+                out[key] = np.hypot(r[0], r[1])
         return out
 
     def gauge_factors(self, direction=None) -> list:

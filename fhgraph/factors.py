@@ -25,13 +25,13 @@ import gtsam
 import numpy as np
 
 from .geometry import parameterization as par
-from .geometry.sampson import EpipolarTerm, HomographyTerm
+from .geometry.sampson import EpipolarTerm, HomographyTerm, HomographyTerms
 
 __all__ = [
     "Keys",
     "Model",
     "epipolar_factor",
-    "homography_factor",
+    "homography_factors",
     "free_homography_factor",
     "linear_gauge_factor",
     "reduced_gauge",
@@ -93,7 +93,9 @@ class Model:
         return [self.keys.e, self.mkey, self.keys.v(k)]
 
     def _A(self, values):
-        M = values.atVector(self.mkey)
+        return self._A_of(values.atVector(self.mkey))
+
+    def _A_of(self, M):
         if self.full:
             return M.reshape(3, 3)
         A = np.zeros((3, 3))
@@ -120,14 +122,16 @@ class Model:
         e = u.point3()
         v = values.atVector(self.keys.v(k))
         H = self._A(values) - e[:, None] * v
-        if not jac:
-            return H, None
+        return H, (self.H_Dt(u, e, v) if jac else None)
+
+    def H_Dt(self, u: gtsam.Unit3, e: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The transposed Jacobian (5 + mdim, 9) of vec(H) = vec(A - e v^T) by (e, R or A, v)."""
         m = self.mdim
         Dt = np.empty((5 + m, 9))
         Dt[:2] = (u.basis().T[:, :, None] * -v).reshape(2, 9)  # vec(-b v^T)
         Dt[2:2 + m] = self._dA_T
         Dt[2 + m:] = (_EYE3[:, None, :] * -e[None, :, None]).reshape(3, 9)  # vec(-e v^T) by v
-        return H, Dt
+        return Dt
 
     def _blocks(self, Dt, dims):
         out, i = [], 0
@@ -214,11 +218,18 @@ def _epipolar_error(model: Model, term: EpipolarTerm, weights, compress, this, v
 def _homography_error(evaluate, term: HomographyTerm, weights, dims, compress, this, values, H):
     want = H is not None
     Hm, Dt = evaluate(values, want)
-    if not want:
-        r = term.residuals(Hm)  # (2, N): residual rows ordered first components, then second
+    if not want:  # r (2, N): residual rows ordered first components, then second
+        return _homography_rows(term.residuals(Hm), None, None, weights, dims, compress, None)
+    r, J = term.linearize(Hm)  # (2, 9, N)
+    return _homography_rows(r, J, Dt, weights, dims, compress, H)
+
+
+def _homography_rows(r, J, Dt, weights, dims, compress, H):
+    """A homography factor's error rows from r (2, N) and, when GTSAM asks (H not None), its
+    Jacobian blocks from J (2, 9, N) = d r / d vec(H) and Dt (dims, 9) = d vec(H) / d variables."""
+    if H is None:
         r = (r if weights is None else r * weights).ravel()
         return _norm_only(r, sum(dims)) if compress else r
-    r, J = term.linearize(Hm)  # (2, 9, N)
     if weights is not None:
         r = r * weights
         J = J * weights
@@ -236,40 +247,86 @@ def _noise(rows: int, dim: int, sigma: float):
     return gtsam.noiseModel.Isotropic.Sigma(dim + 1 if compress else rows, sigma), compress
 
 
-def epipolar_factor(model: Model, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
-    """Sampson epipolar residuals (14) of all (N, 2) points x1, x2 (normalized frame), one factor.
+def epipolar_factor(model: Model, term: EpipolarTerm, sigma: float, weights=None):
+    """Sampson epipolar residuals (14) of the N points of ``term`` (normalized frame), one factor.
 
     ``weights`` (N,) multiplies each point's residual (square roots of IRLS weights); it is read at
     every evaluation, so it may be updated in place between solves. Above COMPRESS_MIN_ROWS points
     the factor's rows are an equivalent square system (:func:`_compressed`), not one per point.
+    A term may serve several graphs (it only caches values keyed by F).
     """
-    noise, compress = _noise(len(x1), 2 + model.mdim, sigma)
-    return gtsam.CustomFactor(noise, model.F_keys(), partial(_epipolar_error, model, EpipolarTerm(x1, x2), weights,
-                                                             compress))
+    noise, compress = _noise(len(term), 2 + model.mdim, sigma)
+    return gtsam.CustomFactor(noise, model.F_keys(), partial(_epipolar_error, model, term, weights, compress))
 
 
-def homography_factor(model: Model, k: int, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
-    """Sampson homography residuals (15) of the points of plane k (position), 2 rows per point (or,
-    above COMPRESS_MIN_ROWS rows, an equivalent square system)."""
+class _Planes:
+    """The homography terms (15) of all planes of a pair, evaluated together for their factors.
+
+    GTSAM evaluates and linearizes every factor of a graph at the same values, one factor after the
+    other; the first plane factor called there computes the residuals (and Jacobians by vec(H_k)) of
+    every plane in one stacked pass (:class:`HomographyTerms`), the others take their columns. Each
+    factor checks that the values of its own variables (e2, R or A, its v_k) are those of the stored
+    pass, so a factor never sees another point's numbers, whatever the order of calls. The pass is
+    stored as one tuple, so a factor called from another thread sees a consistent state.
+    """
+
+    def __init__(self, model: Model, ks: list, term: HomographyTerms):
+        self.model, self.ks, self.term = model, list(ks), term
+        self._pass = None  # (bytes of e2 and R or A, [bytes of v_k per plane], r, J or None)
+
+    def get(self, values: gtsam.Values, g: int, want: bool):
+        """(r (2, N_g), J (2, 9, N_g), Dt) of the plane at position g of the group (J, Dt None
+        unless ``want``), at ``values``."""
+        m = self.model
+        u = values.atUnit3(m.keys.e)
+        e = u.point3()
+        M = values.atVector(m.mkey)
+        vg = values.atVector(m.keys.v(self.ks[g]))
+        tag = e.tobytes() + M.tobytes()
+        p = self._pass
+        if p is None or p[0] != tag or p[1][g] != vg.tobytes() or (want and p[3] is None):
+            V = np.array([vg if i == g else values.atVector(m.keys.v(k)) for i, k in enumerate(self.ks)])
+            Hs = m._A_of(M)[None] - e[None, :, None] * V[:, None, :]
+            r, J = self.term.linearize(Hs) if want else (self.term.residuals(Hs), None)
+            p = self._pass = (tag, [v.tobytes() for v in V], r, J)
+        sl = self.term.slices[g]
+        if not want:
+            return p[2][:, sl], None, None
+        return p[2][:, sl], p[3][:, :, sl], m.H_Dt(u, e, vg)
+
+
+def _plane_error(planes: _Planes, g, weights, dims, compress, this, values, H):
+    r, J, Dt = planes.get(values, g, H is not None)
+    return _homography_rows(r, J, Dt, weights, dims, compress, H)
+
+
+def homography_factors(model: Model, term: HomographyTerms, ks: list, sigma: float, weights=None) -> list:
+    """Sampson homography residuals (15), one factor per plane of ``term`` (its groups of points, in
+    order), for the planes at positions ``ks`` (their v_k). ``weights``: None or, per plane, None or
+    (N_k,) square roots of IRLS weights (read at every evaluation). Each factor has 2 rows per point
+    (above COMPRESS_MIN_ROWS rows an equivalent square system); the factors of one call share the
+    evaluation of their residuals (:class:`_Planes`)."""
+    if len(ks) != len(term.slices):
+        raise ValueError(f"ks: expected one plane position per group of the term ({len(term.slices)}), got {len(ks)}")
+    weights = [None] * len(ks) if weights is None else list(weights)
     dims = (2, model.mdim, 3)
-    noise, compress = _noise(2 * len(x1), sum(dims), sigma)
+    shared = _Planes(model, ks, term)
+    out = []
+    for g, (k, sl, w) in enumerate(zip(ks, term.slices, weights)):
+        noise, compress = _noise(2 * (sl.stop - sl.start), sum(dims), sigma)
+        out.append(gtsam.CustomFactor(noise, model.H_keys(k), partial(_plane_error, shared, g, w, dims, compress)))
+    return out
 
-    def evaluate(values, want):
-        return model.H_lin(values, k, want)
 
-    return gtsam.CustomFactor(noise, model.H_keys(k), partial(_homography_error, evaluate, HomographyTerm(x1, x2),
-                                                              weights, dims, compress))
-
-
-def free_homography_factor(key: int, x1: np.ndarray, x2: np.ndarray, sigma: float, weights=None):
-    """Sampson residuals (15) of a free homography vec(H) (9-vector variable ``key``)."""
-    noise, compress = _noise(2 * len(x1), 9, sigma)
+def free_homography_factor(key: int, term: HomographyTerm, sigma: float, weights=None):
+    """Sampson residuals (15) of the points of ``term`` for a free homography vec(H) (9-vector
+    variable ``key``)."""
+    noise, compress = _noise(2 * len(term), 9, sigma)
 
     def evaluate(values, want):
         return values.atVector(key).reshape(3, 3), (_EYE9T if want else None)
 
-    return gtsam.CustomFactor(noise, [key], partial(_homography_error, evaluate, HomographyTerm(x1, x2), weights,
-                                                    (9,), compress))
+    return gtsam.CustomFactor(noise, [key], partial(_homography_error, evaluate, term, weights, (9,), compress))
 
 
 def _linear_error(blocks, d, this, values, H):

@@ -4,6 +4,7 @@ import pytest
 
 import fhgraph
 from fhgraph import factors as fac
+from fhgraph.geometry.sampson import EpipolarTerm, HomographyTerm, HomographyTerms
 from fhgraph.simulate import simulate
 from fhgraph.testing import max_jacobian_error
 
@@ -23,6 +24,20 @@ def values(rng, parameterization, n_planes=2, free=False):
     return keys, v
 
 
+
+def epipolar(model, x1, x2, sigma, weights=None):
+    return fac.epipolar_factor(model, EpipolarTerm(x1, x2), sigma, weights)
+
+
+def plane(model, k, x1, x2, sigma, weights=None):
+    """The factor of plane position k alone."""
+    return fac.homography_factors(model, HomographyTerms([x1], [x2]), [k], sigma, [weights])[0]
+
+
+def free(key, x1, x2, sigma, weights=None):
+    return fac.free_homography_factor(key, HomographyTerm(x1, x2), sigma, weights)
+
+
 @pytest.mark.parametrize("parameterization", ["reduced", "full"])
 @pytest.mark.parametrize("j", [0, 2])
 def test_every_data_factor_jacobian_matches_central_differences(rng, parameterization, j):
@@ -31,11 +46,11 @@ def test_every_data_factor_jacobian_matches_central_differences(rng, parameteriz
     x1, x2 = rng.normal(size=(15, 2)), rng.normal(size=(15, 2))
     w = rng.uniform(0.2, 1.0, 15)
     factors = [
-        fac.epipolar_factor(model, x1, x2, 0.3),
-        fac.epipolar_factor(model, x1, x2, 0.3, weights=w),
-        fac.homography_factor(model, 1, x1, x2, 0.3),
-        fac.homography_factor(model, 0, x1, x2, 0.3, weights=w),
-        fac.free_homography_factor(keys.h(1), x1, x2, 0.3),
+        epipolar(model, x1, x2, 0.3),
+        epipolar(model, x1, x2, 0.3, weights=w),
+        plane(model, 1, x1, x2, 0.3),
+        plane(model, 0, x1, x2, 0.3, weights=w),
+        free(keys.h(1), x1, x2, 0.3),
     ]
     for f in factors:
         assert max_jacobian_error(f, v) < 1e-7
@@ -91,12 +106,42 @@ def test_jacobian_checker_detects_a_wrong_jacobian(rng):
     assert max_jacobian_error(f, v) > 0.1
 
 
+@pytest.mark.parametrize("parameterization", ["reduced", "full"])
+def test_plane_factors_sharing_one_evaluation_are_each_plane_alone(rng, parameterization, monkeypatch):
+    """The factors of one homography_factors call share a stacked evaluation of all planes; each must
+    still give exactly its own plane's error and linearization, whatever the order of calls and
+    whichever other variables changed in between (a factor whose v_k alone changed must not reuse
+    the stored pass), with planes above and below the size that uses precomputed maps."""
+    monkeypatch.setattr("fhgraph.geometry.sampson.PRECOMPUTE_MAX_POINTS", 12)
+    keys, v = values(rng, parameterization, n_planes=3)
+    model = fac.Model(keys, parameterization, 1)
+    pts = [(rng.normal(size=(n, 2)), rng.normal(size=(n, 2))) for n in (7, 15, 5)]
+    w = [None, rng.uniform(0.2, 1.0, 15), rng.uniform(0.2, 1.0, 5)]
+    shared = fac.homography_factors(model, HomographyTerms([a for a, _ in pts], [b for _, b in pts]), [0, 1, 2],
+                                    0.3, w)
+    alone = [plane(model, k, a, b, 0.3, w[k]) for k, (a, b) in enumerate(pts)]
+    vals = [v]
+    for k in (1, 2, 0):  # values that differ from the previous ones in one plane's v_k only
+        u = gtsam.Values(vals[-1])
+        u.update(keys.v(k), vals[-1].atVector(keys.v(k)) + rng.normal(size=3))
+        vals.append(u)
+    calls = [(k, i) for i in range(len(vals)) for k in (2, 0, 1)] + [(1, 0), (0, 3), (2, 1), (1, 3), (0, 0)]
+    for k, i in calls:
+        assert shared[k].error(vals[i]) == pytest.approx(alone[k].error(vals[i]), rel=1e-13)
+        A, b = shared[k].linearize(vals[i]).jacobian()
+        A0, b0 = alone[k].linearize(vals[i]).jacobian()
+        np.testing.assert_allclose(A, A0, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(b, b0, rtol=1e-12, atol=1e-12)
+    for f in shared:
+        assert max_jacobian_error(f, vals[-1]) < 1e-7
+
+
 def test_residuals_are_whitened_by_sigma(rng):
     keys, v = values(rng, "reduced", n_planes=1)
     model = fac.Model(keys, "reduced", 2)
     x1, x2 = rng.normal(size=(10, 2)), rng.normal(size=(10, 2))
-    a = fac.homography_factor(model, 0, x1, x2, 1.0).error(v)
-    b = fac.homography_factor(model, 0, x1, x2, 0.5).error(v)
+    a = plane(model, 0, x1, x2, 1.0).error(v)
+    b = plane(model, 0, x1, x2, 0.5).error(v)
     assert b == pytest.approx(4 * a, rel=1e-12)
 
 
@@ -122,11 +167,11 @@ def test_compressed_factors_are_the_same_least_squares_problem(rng, parameteriza
     x1, x2 = rng.normal(size=(40, 2)), rng.normal(size=(40, 2))
     w = rng.uniform(0.2, 1.0, 40)
     builders = [
-        lambda: fac.epipolar_factor(model, x1, x2, 0.3),
-        lambda: fac.epipolar_factor(model, x1, x2, 0.3, weights=w),
-        lambda: fac.homography_factor(model, 1, x1, x2, 0.3),
-        lambda: fac.homography_factor(model, 0, x1, x2, 0.3, weights=w),
-        lambda: fac.free_homography_factor(keys.h(1), x1, x2, 0.3),
+        lambda: epipolar(model, x1, x2, 0.3),
+        lambda: epipolar(model, x1, x2, 0.3, weights=w),
+        lambda: plane(model, 1, x1, x2, 0.3),
+        lambda: plane(model, 0, x1, x2, 0.3, weights=w),
+        lambda: free(keys.h(1), x1, x2, 0.3),
     ]
     for build in builders:
         monkeypatch.setattr(fac, "COMPRESS_MIN_ROWS", 10**9)

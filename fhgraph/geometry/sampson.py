@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["EpipolarTerm", "HomographyTerm", "epipolar_residuals", "homography_residuals", "sampson_F", "sampson_H"]
+__all__ = ["EpipolarTerm", "HomographyTerm", "HomographyTerms", "epipolar_residuals", "homography_residuals", "sampson_F", "sampson_H"]
 
 
 # Below this many points a term stores, for each of the 9 entries of vec(M), the quantities that are
@@ -43,6 +43,10 @@ class _LinearMaps:
             self._map = (res.reshape(9, -1), res.shape[1:])
         self._last = None  # (M bytes, parts) of the last evaluation: GTSAM linearizes where it last
         # evaluated the error (an accepted step), so the residual part is not computed twice
+
+    def __len__(self) -> int:
+        """The number of points."""
+        return self.X1.shape[1]
 
     def _res_lin(self, M):
         if self._map is None:
@@ -241,6 +245,42 @@ class HomographyTerm(_LinearMaps):
         J[1] += m * Dc
         J[1] *= g
         return r, J
+
+
+class HomographyTerms(HomographyTerm):
+    """The homography residuals of several planes' point sets at once, each with its own H.
+
+    The points of all planes are stacked (plane g at columns ``slices[g]``); ``residuals(Hs)`` and
+    ``linearize(Hs)`` take the planes' matrices Hs (n, 3, 3) and give r (2, N) and J (2, 9, N) for
+    every point, J by the vec of that point's own H. Only the quantities linear in H are computed
+    per plane (one product with a precomputed map for planes of at most PRECOMPUTE_MAX_POINTS
+    points); the Sampson weighting and its derivative run once over all points, so a pair with n
+    planes costs one set of vectorized operations instead of n (measured at 3 planes of 100 points:
+    68 us against 127 us per linearization, 17 against 30 us per evaluation).
+    """
+
+    def __init__(self, x1s: list, x2s: list, precompute=None):
+        sizes = [len(a) for a in x1s]
+        ends = np.cumsum([0] + sizes)
+        self.slices = [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
+        super().__init__(np.concatenate(x1s).reshape(-1, 2), np.concatenate(x2s).reshape(-1, 2), precompute=False)
+        use = [(n <= PRECOMPUTE_MAX_POINTS if precompute is None else bool(precompute)) for n in sizes]
+        self._maps = [HomographyTerm._res_map(self._group(sl)).reshape(9, -1) if u else None
+                      for sl, u in zip(self.slices, use)]
+
+    def _res_lin(self, Hs):
+        lin = np.empty((7, len(self.u)))
+        for H, sl, R in zip(Hs, self.slices, self._maps):
+            if R is None:
+                lin[:, sl] = HomographyTerm._res_direct(self._group(sl), H)
+            else:
+                lin[:, sl] = (H.reshape(9) @ R).reshape(7, -1)
+        return lin
+
+    def _group(self, sl):
+        g = HomographyTerm.__new__(HomographyTerm)
+        g.X1, g.u, g.v = self.X1[:, sl], self.u[sl], self.v[sl]
+        return g
 
 
 def epipolar_residuals(F: np.ndarray, x1: np.ndarray, x2: np.ndarray, jacobian: bool = False):
