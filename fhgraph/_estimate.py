@@ -78,14 +78,17 @@ def _check_planes(x1, x2, labels, sigma):
     for pid, c in zip(ids, n):
         if c < 4:
             raise ValueError(f"labels: plane {pid} has {c} point(s); a plane needs at least 4 points")
-    spread = [(name, *_line_distances(x[on], pos, n)) for x, name in ((x1, "view 1"), (x2, "view 2"))]
+    # both views in one pass: view 2's groups are numbered after view 1's
+    G = len(ids)
+    along, across = _line_distances(np.concatenate([x1[on], x2[on]]), np.concatenate([pos, pos + G]),
+                                    np.concatenate([n, n]))
     for k, pid in enumerate(ids):
-        for name, along, across in spread:
-            limit = sigma if sigma != "estimate" else 1e-6 * along[k]
-            if across[k] <= limit:
+        for name, g in (("view 1", k), ("view 2", G + k)):
+            limit = sigma if sigma != "estimate" else 1e-6 * along[g]
+            if across[g] <= limit:
                 raise DegenerateError(
                     f"plane {pid}: its {n[k]} points are (nearly) collinear in {name} (RMS distance "
-                    f"{across[k]:.3g} px to their best line, not more than {limit:.3g} px, the noise level), "
+                    f"{across[g]:.3g} px to their best line, not more than {limit:.3g} px, the noise level), "
                     "so its homography is not determined; label them -1 or add points that span the plane")
     return off, ids
 
