@@ -272,27 +272,28 @@ class _Planes:
 
     def __init__(self, model: Model, ks: list, term: HomographyTerms):
         self.model, self.ks, self.term = model, list(ks), term
+        self._ekey, self._mkey = model.keys.e, model.mkey
+        self._vkeys = [model.keys.v(k) for k in self.ks]
         self._pass = None  # (bytes of e2 and R or A, [bytes of v_k per plane], r, J or None)
 
     def get(self, values: gtsam.Values, g: int, want: bool):
         """(r (2, N_g), J (2, 9, N_g), Dt) of the plane at position g of the group (J, Dt None
         unless ``want``), at ``values``."""
-        m = self.model
-        u = values.atUnit3(m.keys.e)
+        u = values.atUnit3(self._ekey)
         e = u.point3()
-        M = values.atVector(m.mkey)
-        vg = values.atVector(m.keys.v(self.ks[g]))
+        M = values.atVector(self._mkey)
+        vg = values.atVector(self._vkeys[g])
         tag = e.tobytes() + M.tobytes()
         p = self._pass
         if p is None or p[0] != tag or p[1][g] != vg.tobytes() or (want and p[3] is None):
-            V = np.array([vg if i == g else values.atVector(m.keys.v(k)) for i, k in enumerate(self.ks)])
-            Hs = m._A_of(M)[None] - e[None, :, None] * V[:, None, :]
+            V = np.array([vg if i == g else values.atVector(key) for i, key in enumerate(self._vkeys)])
+            Hs = self.model._A_of(M)[None] - e[None, :, None] * V[:, None, :]
             r, J = self.term.linearize(Hs) if want else (self.term.residuals(Hs), None)
             p = self._pass = (tag, [v.tobytes() for v in V], r, J)
         sl = self.term.slices[g]
         if not want:
             return p[2][:, sl], None, None
-        return p[2][:, sl], p[3][:, :, sl], m.H_Dt(u, e, vg)
+        return p[2][:, sl], p[3][:, :, sl], self.model.H_Dt(u, e, vg)
 
 
 def _plane_error(planes: _Planes, g, weights, dims, compress, this, values, H):
