@@ -149,6 +149,7 @@ def bench_poselib(reps: int, seed: int) -> dict:
     _, rj = run_joint()
     _, rs = run_separate()
     floor = framework_floor(rj, reps)
+    kernels = kernel_floor(rj, reps)
     Fp, Hp, _, _, its = poselib_estimate(x1, x2, labels, ids)
     med = {k: float(np.median(v)) for k, v in t.items()}
     return {
@@ -163,6 +164,9 @@ def bench_poselib(reps: int, seed: int) -> dict:
         "ratio_of_minima_joint_over_poselib_refine": min(t["joint"]) / min(t["poselib_refine"]),
         "framework_floor": floor,
         "lower_bound_ms": floor["times_ms"]["median"] + med["poselib_linear"],
+        "kernel_floor": kernels,
+        "lower_bound_with_kernels_ms": floor["times_ms"]["median"] + med["poselib_linear"]
+        + kernels["times_ms"]["median"],
         "iterations": {"joint": rj.iterations, "separate": rs.iterations, "poselib_F_then_H": its},
         "accuracy": {"joint": _accuracy(rj.F, rj.H, sc), "separate": _accuracy(rs.F, rs.H, sc),
                      "poselib": _accuracy(Fp, Hp, sc)},
@@ -215,6 +219,55 @@ def framework_floor(result, reps: int) -> dict:
     passes()
     t = [passes() for _ in range(reps)]
     return {"iterations": its, "factors": real.size(), "times_ms": _stats(t)}
+
+
+def kernel_floor(result, reps: int) -> dict:
+    """Time of the numpy work alone that the solve of ``result`` (a joint estimate) needs in its
+    callbacks, outside GTSAM: iterations + 1 evaluations of the Sampson residuals of every data term
+    and one linearization per iteration (each plane's share of the stacked plane term, and the chain
+    rule to every factor's tangent space, one product per factor). Caches are cleared before each
+    evaluation, as a new step would. With :func:`framework_floor` and the linear estimates, it bounds
+    from below what this design can reach with these kernels: Python factors and GTSAM's LM."""
+    st = result._state
+    problem, params = st["problem"], st["params"]
+    values = problem.values(params)
+    terms = problem.terms()
+    model = problem.model()
+    Fn, Hn = problem.FH(params)
+    Hs = np.array(Hn)
+    its = max(int(result.iterations), 1)
+    epi, planes = terms.get("off"), terms.get("planes")
+    F_Dt = model.F_lin(values, True)[1]
+    u = values.atUnit3(problem.keys.e)
+    H_Dt = [model.H_Dt(u, u.point3(), values.atVector(problem.keys.v(k))) for k in range(len(Hn))]
+
+    def clear():
+        for t in (epi, planes):
+            if t is not None:
+                t._last = None
+
+    def passes():
+        t0 = time.perf_counter()
+        for _ in range(its + 1):
+            clear()
+            if epi is not None:
+                epi.residuals(Fn)
+            if planes is not None:
+                planes.residuals(Hs)
+        for _ in range(its):
+            clear()
+            if epi is not None:
+                _, J = epi.linearize(Fn)
+                F_Dt @ J
+            if planes is not None:
+                _, J = planes.linearize(Hs)
+                for Dt, sl in zip(H_Dt, planes.slices):
+                    Dt @ J[:, :, sl].transpose(1, 0, 2).reshape(9, -1)
+        return _ms(t0, time.perf_counter())
+
+    passes()
+    t = [passes() for _ in range(reps)]
+    return {"iterations": its, "times_ms": _stats(t)}
 
 
 # -- 2. Table I ---------------------------------------------------------------------------------
@@ -544,6 +597,12 @@ def markdown(res: dict) -> str:
               f"({p['times_ms']['poselib_linear']['median']:.3f} ms) that is {p['lower_bound_ms']:.3f} ms before "
               "any Sampson residual, Algorithm 1 or graph building, "
               f"{p['lower_bound_ms'] / p['times_ms']['poselib_refine']['median']:.1f}x PoseLib's C++ refinement",
+              f"- with the numpy work of the residual callbacks alone (the Sampson kernels and the chain rule "
+              f"of {p['kernel_floor']['iterations'] + 1} evaluations and {p['kernel_floor']['iterations']} "
+              f"linearizations, outside GTSAM: {p['kernel_floor']['times_ms']['median']:.3f} ms) the bound is "
+              f"{p['lower_bound_with_kernels_ms']:.3f} ms, "
+              f"{p['lower_bound_with_kernels_ms'] / p['times_ms']['poselib_refine']['median']:.1f}x PoseLib's "
+              "refinement, still without input checks, Algorithm 1, graph building or results",
               f"- iterations: joint {p['iterations']['joint']}, separate {p['iterations']['separate']}, "
               f"PoseLib F then H_k {p['iterations']['poselib_F_then_H']}",
               "- accuracy on the true points (eq. 18 F error; eq. 17 H errors), pixels: " + "; ".join(
