@@ -20,8 +20,10 @@ maximum over the planes of one trial.
 
 Outputs in ``--out``: ``simulation.png`` (laid out like Fig. 3: top row H error, bottom row F error,
 one column per number of planes, medians per method), ``simulation.csv`` (one row per setting and
-method: median and mean of both errors, compatibility) and ``simulation.md`` (the same as tables, plus
-the joint/separate ratios of the medians). The Markdown is printed.
+method: median and mean of both errors, compatibility; on the joint rows the 95% paired bootstrap
+intervals of the joint/separate ratios of the medians and the number of trials where joint's F is
+better) and ``simulation.md`` (the same as tables, plus the joint/separate ratios of the medians).
+The Markdown is printed.
 
 Every scene is drawn from its own seed ``(seed, n_planes, sigma index, trial, attempt)``, so a run
 is reproducible and a setting does not depend on the number of trials of the others. A scene whose
@@ -53,7 +55,29 @@ METHODS = ("joint", "separate", "linear")
 LABELS = {"joint": "joint (SIMU)", "separate": "separate (LM)", "linear": "linear (NORM)"}
 MARKERS = {"joint": "o", "separate": "s", "linear": "^"}
 CSV_FIELDS = ("n_planes", "sigma", "method", "trials", "redraws", "H_median", "H_mean", "F_median", "F_mean",
-              "compat_median", "not_converged")
+              "compat_median", "not_converged", "H_ratio_lo", "H_ratio_hi", "F_ratio_lo", "F_ratio_hi",
+              "F_joint_better")
+#: bootstrap resamples of the trials for the intervals of the joint / separate ratios
+BOOTSTRAP = 2000
+
+
+def paired_ratio_interval(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, level: float = 0.95,
+                          resamples: int = BOOTSTRAP) -> tuple[float, float]:
+    """Percentile bootstrap interval of median(a) / median(b), resampling trials in pairs.
+
+    a, b: (trials, m) errors of two methods on the same trials (m values per trial, e.g. one per
+    plane, pooled for the median). Each resample draws trials with replacement and takes both
+    methods' values of the same trials, so the interval reflects how much the ratio of the medians
+    depends on which scenes were drawn.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape or a.ndim != 2 or len(a) < 2:
+        raise ValueError(f"a, b: expected two (trials >= 2, m) arrays of one shape, got {a.shape} and {b.shape}")
+    idx = rng.integers(0, len(a), size=(resamples, len(a)))
+    ratios = np.median(a[idx].reshape(resamples, -1), axis=1) / np.median(b[idx].reshape(resamples, -1), axis=1)
+    q = (1.0 - level) / 2.0
+    lo, hi = np.quantile(ratios, [q, 1.0 - q])
+    return float(lo), float(hi)
 
 
 def run_trial(n_planes: int, sigma: float, seed_key: tuple) -> tuple[dict, int]:
@@ -103,6 +127,14 @@ def run(trials: int, seed: int, progress: bool = True) -> list[dict]:
                     acc[m]["F"].append(res[m]["F"])
                     acc[m]["compat"].append(res[m]["compat"])
                     acc[m]["nc"] += not res[m]["converged"]
+            extra = {}
+            if trials >= 2:
+                rng = np.random.default_rng([seed, n, si, 1_000_000])
+                Hj, Hs = (np.reshape(acc[m]["H"], (trials, n)) for m in ("joint", "separate"))
+                Fj, Fs = (np.reshape(acc[m]["F"], (trials, 1)) for m in ("joint", "separate"))
+                extra["H_ratio_lo"], extra["H_ratio_hi"] = paired_ratio_interval(Hj, Hs, rng)
+                extra["F_ratio_lo"], extra["F_ratio_hi"] = paired_ratio_interval(Fj, Fs, rng)
+                extra["F_joint_better"] = int(np.sum(Fj < Fs))
             for m in METHODS:
                 a = acc[m]
                 rows.append({
@@ -110,6 +142,7 @@ def run(trials: int, seed: int, progress: bool = True) -> list[dict]:
                     "H_median": float(np.median(a["H"])), "H_mean": float(np.mean(a["H"])),
                     "F_median": float(np.median(a["F"])), "F_mean": float(np.mean(a["F"])),
                     "compat_median": float(np.median(a["compat"])), "not_converged": a["nc"],
+                    **(extra if m == "joint" else {}),
                 })
             if progress:
                 j, s = (next(r for r in rows[-3:] if r["method"] == k) for k in ("joint", "separate"))
@@ -133,17 +166,27 @@ def markdown(rows: list[dict], trials: int, seed: int, seconds: float) -> str:
         "",
         "## Ratios joint / separate of the medians, and compatibility",
         "",
-        "compat = median over trials of max_k ||H_k^T F + F^T H_k|| / ||H_k^T F|| (0 = compatible).",
+        "compat = median over trials of max_k ||H_k^T F + F^T H_k|| / ||H_k^T F|| (0 = compatible). "
+        f"[lo, hi]: 95% paired bootstrap interval of the ratio ({BOOTSTRAP} resamples of the trials; how "
+        "much the ratio depends on which scenes were drawn). F better: trials where joint's F error is "
+        "below separate's.",
         "",
-        "| planes | sigma | H ratio | F ratio | compat separate | compat joint | redraws | joint not conv. |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| planes | sigma | H ratio | [lo, hi] | F ratio | [lo, hi] | F better | compat separate | compat joint "
+        "| redraws | joint not conv. |",
+        "|---:|---:|---:|:---:|---:|:---:|---:|---:|---:|---:|---:|",
     ]
+
+    def interval(r, key):
+        return f"[{r[key + '_lo']:.3f}, {r[key + '_hi']:.3f}]" if key + "_lo" in r else "-"
+
     for n in N_PLANES:
         for sigma in SIGMAS:
             j, s = _row(rows, n, sigma, "joint"), _row(rows, n, sigma, "separate")
-            lines.append(f"| {n} | {sigma:.1f} | {j['H_median'] / s['H_median']:.3f} | "
-                         f"{j['F_median'] / s['F_median']:.3f} | {s['compat_median']:.2e} | "
-                         f"{j['compat_median']:.1e} | {j['redraws']} | {j['not_converged']} |")
+            better = f"{j['F_joint_better']}/{trials}" if "F_joint_better" in j else "-"
+            lines.append(f"| {n} | {sigma:.1f} | {j['H_median'] / s['H_median']:.3f} | {interval(j, 'H_ratio')} | "
+                         f"{j['F_median'] / s['F_median']:.3f} | {interval(j, 'F_ratio')} | {better} | "
+                         f"{s['compat_median']:.2e} | {j['compat_median']:.1e} | {j['redraws']} | "
+                         f"{j['not_converged']} |")
     lines += ["", "## Median and mean errors (pixels)", "",
               "| planes | sigma | method | H median | H mean | F median | F mean |",
               "|---:|---:|:---|---:|---:|---:|---:|"]
@@ -160,8 +203,8 @@ def write_csv(rows: list[dict], path: Path) -> None:
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
         w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{r[k]:.9g}" if isinstance(r[k], float) else r[k]) for k in CSV_FIELDS})
+        for r in rows:  # the ratio columns are on the joint rows only
+            w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k in CSV_FIELDS for v in [r.get(k, "")]})
 
 
 def plot(rows: list[dict], path: Path, trials: int) -> None:

@@ -34,3 +34,37 @@ def test_simulation_smoke(tmp_path):
     separate = [float(r["compat_median"]) for r in rows if r["method"] == "separate"]
     assert max(joint) < 1e-10 < min(separate)
     assert (tmp_path / "simulation.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for r in rows:
+        if r["method"] == "joint":
+            lo, hi = float(r["F_ratio_lo"]), float(r["F_ratio_hi"])
+            assert 0.0 < lo <= hi and math.isfinite(hi)
+            assert float(r["H_ratio_lo"]) <= float(r["H_ratio_hi"])
+            assert 0 <= int(r["F_joint_better"]) <= 2
+        else:
+            assert r["F_ratio_lo"] == ""
+
+
+def test_paired_ratio_interval_exact_ratio_and_coverage():
+    """The bootstrap interval of a ratio of medians: a constant ratio gives a zero-width interval at
+    it. For paired errors whose population medians have a known ratio (0.9), over 300 repeated
+    experiments of 100 trials the 95% interval covers it at least as often as 95% allows (3
+    standard errors of the coverage; percentile intervals of medians are somewhat conservative), and
+    it is not much wider than the spread the ratio really has across experiments (resampling the
+    two methods independently, not in pairs, gives 6x that width here)."""
+    import numpy as np
+
+    mod = load_example()
+    rng = np.random.default_rng(5)
+    b = rng.lognormal(size=(100, 3))
+    lo, hi = mod.paired_ratio_interval(0.8 * b, b, rng)
+    assert abs(lo - 0.8) < 1e-12 and abs(hi - 0.8) < 1e-12
+    covered, widths, ratios = 0, [], []
+    for _ in range(300):
+        b = rng.lognormal(size=(100, 1))
+        a = 0.9 * b * np.exp(0.05 * rng.standard_normal(b.shape))  # median of a: 0.9 times b's
+        lo, hi = mod.paired_ratio_interval(a, b, rng, resamples=1000)
+        covered += lo <= 0.9 <= hi
+        widths.append(hi - lo)
+        ratios.append(np.median(a) / np.median(b))
+    assert covered / 300 >= 0.95 - 3 * np.sqrt(0.95 * 0.05 / 300)
+    assert np.median(widths) < 1.5 * (2 * 1.96 * np.std(ratios))
