@@ -236,7 +236,9 @@ def kernel_floor(result, reps: int) -> dict:
     Fn, Hn = problem.FH(params)
     Hs = np.array(Hn)
     its = max(int(result.iterations), 1)
-    epi, planes = terms.get("off"), terms.get("planes")
+    epi = terms.get("off")
+    ks, planes = terms["planes"][0]  # 400 matches: one group of all planes
+    assert len(terms["planes"]) == 1 and ks == list(range(len(Hn)))
     F_Dt = model.F_lin(values, True)[1]
     u = values.atUnit3(problem.keys.e)
     H_Dt = [model.H_Dt(u, u.point3(), values.atVector(problem.keys.v(k))) for k in range(len(Hn))]

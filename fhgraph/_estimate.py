@@ -376,6 +376,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     robust_cost = float(np.sum(robust.rho(residuals))) if robust is not None else 0.0
     # F^T e2 = 0 exactly for e2 = T2^-1 e of the parameters (F = T2^T [e]_x A T1)
     e2 = normalize_vector(iT2 @ final["e"])
+    problem.release()  # the result keeps the points, not the residual terms' caches
     state = {"problem": problem, "params": final, "T1": T1, "T2": T2, "s": s, "cov_scale": 1.0}
     return TwoViewResult(
         F=F, H=dict(zip(ids, Hs)), e2=e2, labels=labels, inliers=np.ones(len(x1), bool), residuals=residuals,

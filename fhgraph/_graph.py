@@ -20,7 +20,7 @@ import numpy as np
 
 from . import factors as fac
 from .geometry import parameterization as par
-from .geometry.sampson import EpipolarTerm, HomographyTerm, HomographyTerms
+from .geometry.sampson import EpipolarTerm, HomographyTerm, HomographyTerms, plane_groups
 
 __all__ = ["PairProblem"]
 
@@ -59,8 +59,9 @@ class PairProblem:
     def terms(self) -> dict:
         """The residual terms of the data factors, keyed like ``weights``: "off" (joint: the points
         on no plane, an EpipolarTerm) or "all" (separate: F on every point), and "planes" (joint: a
-        HomographyTerms of all planes) or plane positions k (separate, homography: a HomographyTerm
-        each). Built once per problem and shared by every graph built from it (not pickled)."""
+        list of (plane positions, HomographyTerms of those planes), see ``plane_groups``) or plane
+        positions k (separate, homography: a HomographyTerm each). Built once per problem and shared
+        by every graph built from it (not pickled)."""
         if self._terms is None:
             off, planes = self.masks()
             t = {}
@@ -70,13 +71,20 @@ class PairProblem:
                 if off.any():
                     t["off"] = EpipolarTerm(self.x1[off], self.x2[off])
                 if planes:
-                    t["planes"] = HomographyTerms([self.x1[m] for m in planes], [self.x2[m] for m in planes])
+                    groups = plane_groups([int(m.sum()) for m in planes])
+                    t["planes"] = [(ks, HomographyTerms([self.x1[planes[k]] for k in ks],
+                                                        [self.x2[planes[k]] for k in ks])) for ks in groups]
             else:
                 t["all"] = EpipolarTerm(self.x1, self.x2)
                 for k, m in enumerate(planes):
                     t[k] = HomographyTerm(self.x1[m], self.x2[m])
             self._terms = t
         return self._terms
+
+    def release(self) -> None:
+        """Drop the cached residual terms (rebuilt on demand): a problem kept in a result holds its
+        points, not the terms' maps and caches (about 20x the size of the points)."""
+        self._terms = None
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -90,9 +98,8 @@ class PairProblem:
         n = len(self.plane_ids)
         if self.method == "joint":
             out = [fac.epipolar_factor(model, t["off"], self.sigma, w.get("off"))] if "off" in t else []
-            if n:
-                out += fac.homography_factors(model, t["planes"], list(range(n)), self.sigma,
-                                              [w.get(k) for k in range(n)])
+            for ks, term in t.get("planes", []):
+                out += fac.homography_factors(model, term, ks, self.sigma, [w.get(k) for k in ks])
             return out
         sg = self.model_sigmas
         out = [fac.epipolar_factor(model, t["all"], sg.get("F", self.sigma), w.get("all"))]
@@ -106,9 +113,10 @@ class PairProblem:
         out = {}
         for key, term in self.terms().items():
             if key == "planes":
-                r = term.residuals(np.array(Hn))
-                d = np.hypot(r[0], r[1])
-                out.update({k: d[sl] for k, sl in enumerate(term.slices)})
+                for ks, group in term:
+                    r = group.residuals(np.array([Hn[k] for k in ks]))
+                    d = np.hypot(r[0], r[1])
+                    out.update({k: d[sl] for k, sl in zip(ks, group.slices)})
             elif key in ("off", "all"):
                 out[key] = np.abs(term.residuals(Fn))
             else:

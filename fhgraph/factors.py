@@ -289,11 +289,14 @@ class _Planes:
             V = np.array([vg if i == g else values.atVector(key) for i, key in enumerate(self._vkeys)])
             Hs = self.model._A_of(M)[None] - e[None, :, None] * V[:, None, :]
             r, J = self.term.linearize(Hs) if want else (self.term.residuals(Hs), None)
-            p = self._pass = (tag, [v.tobytes() for v in V], r, J)
+            # a plane alone never reuses its Jacobian: not kept (it is the largest array)
+            p = self._pass = (tag, [v.tobytes() for v in V], r, J if len(V) > 1 else None)
+        else:
+            J = p[3]
         sl = self.term.slices[g]
         if not want:
             return p[2][:, sl], None, None
-        return p[2][:, sl], p[3][:, :, sl], self.model.H_Dt(u, e, vg)
+        return p[2][:, sl], J[:, :, sl], self.model.H_Dt(u, e, vg)
 
 
 def _plane_error(planes: _Planes, g, weights, dims, compress, this, values, H):

@@ -50,7 +50,9 @@ def marginals(result, gauge_direction=None):
             raise ValueError("gauge_direction: not supported for pairs of a linked graph")
         return linked.marginals(), {name: key for name, key, _ in _variables(problem)}
     graph, values = problem.graph(gauge_direction), problem.values(st["params"])
-    return gtsam.Marginals(graph, values), {name: key for name, key, _ in _variables(problem)}
+    m = gtsam.Marginals(graph, values)
+    problem.release()
+    return m, {name: key for name, key, _ in _variables(problem)}
 
 
 def parameter_covariance(result, gauge_direction=None) -> np.ndarray:

@@ -165,6 +165,42 @@ def test_result_pickles_and_serializes():
     np.testing.assert_allclose(d["F"], r.F)
 
 
+def test_results_keep_points_not_residual_terms():
+    """The residual terms (precomputed maps, about 20x the points) serve the solve; a result, also
+    after a covariance query and after pickling, keeps only the points, so many small results stay
+    small (a pickled result of 100 matches is a few kB)."""
+    sc = simulate(3, sigma=1.0, rng=18)
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+    problem = r._state["problem"]
+    assert problem._terms is None
+    r.covariance_F()
+    assert problem._terms is None
+    blob = pickle.dumps(r)
+    assert len(blob) < 20_000
+    r2 = pickle.loads(blob)
+    np.testing.assert_allclose(r2.covariance_F(), r.covariance_F(), rtol=1e-10, atol=1e-14)
+
+
+def test_planes_evaluated_together_or_one_by_one_give_one_estimate(monkeypatch):
+    """Planes are stacked into one evaluation up to STACK_MAX_POINTS points in all and evaluated
+    one by one above: both give the same estimate (iterates, costs) to rounding."""
+    from fhgraph.geometry import sampson
+
+    sc = simulate(4, sigma=1.5, rng=21)
+    together = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+    for limit in (1, 45):  # every plane alone; pairs of planes (20 points each)
+        monkeypatch.setattr(sampson, "STACK_MAX_POINTS", limit)
+        groups = sampson.plane_groups([20, 20, 20, 20])
+        assert groups == ([[0], [1], [2], [3]] if limit == 1 else [[0, 1], [2, 3]])
+        r = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+        assert r.iterations == together.iterations
+        np.testing.assert_allclose(r.cost_history, together.cost_history, rtol=1e-12)
+        np.testing.assert_allclose(r.residuals, together.residuals, rtol=1e-9, atol=1e-12)
+        for k in r.H:
+            np.testing.assert_allclose(r.H[k], together.H[k], atol=1e-12)
+        np.testing.assert_allclose(r.F, together.F, atol=1e-12)
+
+
 def test_max_iterations_status():
     sc = simulate(3, sigma=2.0, rng=19)
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, options={"max_iterations": 1, "relative_tolerance": 0.0,
