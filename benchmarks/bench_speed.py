@@ -135,6 +135,14 @@ def bench_poselib(reps: int, seed: int) -> dict:
         f()
     t = {"joint": [], "joint_8pt_init": [], "separate": [], "poselib_total": [], "poselib_linear": [],
          "poselib_refine": []}
+    _, rj = run_joint()
+    _, rs = run_separate()
+    floor_passes, floor = framework_floor(rj)
+    kernel_passes, kernels = kernel_floor(rj)
+    runners["floor"], runners["kernels"] = floor_passes, kernel_passes
+    for f in (floor_passes, kernel_passes):
+        f()
+    t.update(floor=[], kernels=[])
     names = list(runners)
     for rep in range(reps):
         r0 = rep % len(names)
@@ -144,12 +152,11 @@ def bench_poselib(reps: int, seed: int) -> dict:
                 t["poselib_linear"].append(out[2])
                 t["poselib_refine"].append(out[3])
                 t["poselib_total"].append(out[2] + out[3])
+            elif name in ("floor", "kernels"):
+                t[name].append(out)
             else:
                 t[name].append(out[0])
-    _, rj = run_joint()
-    _, rs = run_separate()
-    floor = framework_floor(rj, reps)
-    kernels = kernel_floor(rj, reps)
+    floor["times_ms"], kernels["times_ms"] = _stats(t.pop("floor")), _stats(t.pop("kernels"))
     Fp, Hp, _, _, its = poselib_estimate(x1, x2, labels, ids)
     med = {k: float(np.median(v)) for k, v in t.items()}
     return {
@@ -173,8 +180,9 @@ def bench_poselib(reps: int, seed: int) -> dict:
     }
 
 
-def framework_floor(result, reps: int) -> dict:
-    """Time of GTSAM's LM machinery alone for the graph of ``result`` (a joint estimate).
+def framework_floor(result):
+    """(timed passes, description): GTSAM's LM machinery alone for the graph of ``result`` (a joint
+    estimate); ``passes()`` returns its time in ms (timed interleaved with the estimates).
 
     Every data factor is replaced by a ``CustomFactor`` on the same keys with the same number of rows
     that does no numerical work (it returns fixed arrays); the gauge factor is kept. The time of the
@@ -216,17 +224,15 @@ def framework_floor(result, reps: int) -> dict:
             values.retract(delta)
         return _ms(t0, time.perf_counter())
 
-    passes()
-    t = [passes() for _ in range(reps)]
-    return {"iterations": its, "factors": real.size(), "times_ms": _stats(t)}
+    return passes, {"iterations": its, "factors": real.size()}
 
 
-def kernel_floor(result, reps: int) -> dict:
-    """Time of the numpy work alone that the solve of ``result`` (a joint estimate) needs in its
-    callbacks, outside GTSAM: iterations + 1 evaluations of the Sampson residuals of every data term
-    and one linearization per iteration (each plane's share of the stacked plane term, and the chain
-    rule to every factor's tangent space, one product per factor). Caches are cleared before each
-    evaluation, as a new step would. With :func:`framework_floor` and the linear estimates, it bounds
+def kernel_floor(result):
+    """(timed passes, description): the numpy work alone that the solve of ``result`` (a joint
+    estimate) needs in its callbacks, outside GTSAM: iterations + 1 evaluations of the Sampson
+    residuals of every data term and one linearization per iteration (the stacked plane term, and
+    the chain rule to every factor's tangent space, one product per factor). Caches are cleared
+    before each evaluation, as a new step would. With :func:`framework_floor` and the linear estimates, it bounds
     from below what this design can reach with these kernels: Python factors and GTSAM's LM."""
     st = result._state
     problem, params = st["problem"], st["params"]
@@ -267,9 +273,7 @@ def kernel_floor(result, reps: int) -> dict:
                     Dt @ J[:, :, sl].transpose(1, 0, 2).reshape(9, -1)
         return _ms(t0, time.perf_counter())
 
-    passes()
-    t = [passes() for _ in range(reps)]
-    return {"iterations": its, "times_ms": _stats(t)}
+    return passes, {"iterations": its}
 
 
 # -- 2. Table I ---------------------------------------------------------------------------------

@@ -11,6 +11,9 @@ Variables (keys from :class:`Keys`, never assembled by hand):
 Factors are thin wrappers (``gtsam.CustomFactor``) around the batched numpy residuals of
 :mod:`fhgraph.geometry.sampson`; one factor holds all points of one kind (the points on no plane, or
 the points of one plane), its Jacobians are analytic and vectorized and only filled when GTSAM asks.
+The factors of a pair's planes share one stacked evaluation (:func:`homography_factors`); the
+residual terms are built by the caller (:meth:`fhgraph._graph.PairProblem.terms`) and may serve
+several graphs.
 A factor with more than COMPRESS_MIN_ROWS residual rows hands GTSAM an equivalent square system
 (the same cost and normal equations) instead of one row per point residual.
 All residuals are computed in the common-scale normalized frame (see
@@ -260,7 +263,7 @@ def epipolar_factor(model: Model, term: EpipolarTerm, sigma: float, weights=None
 
 
 class _Planes:
-    """The homography terms (15) of all planes of a pair, evaluated together for their factors.
+    """The homography terms (15) of a group of planes of a pair, evaluated together for their factors.
 
     GTSAM evaluates and linearizes every factor of a graph at the same values, one factor after the
     other; the first plane factor called there computes the residuals (and Jacobians by vec(H_k)) of
@@ -311,7 +314,7 @@ def homography_factors(model: Model, term: HomographyTerms, ks: list, sigma: flo
     (above COMPRESS_MIN_ROWS rows an equivalent square system); the factors of one call share the
     evaluation of their residuals (:class:`_Planes`)."""
     if len(ks) != len(term.slices):
-        raise ValueError(f"ks: expected one plane position per group of the term ({len(term.slices)}), got {len(ks)}")
+        raise ValueError(f"ks: expected one plane position per plane of the term ({len(term.slices)}), got {len(ks)}")
     weights = [None] * len(ks) if weights is None else list(weights)
     dims = (2, model.mdim, 3)
     shared = _Planes(model, ks, term)

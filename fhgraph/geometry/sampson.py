@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["EpipolarTerm", "HomographyTerm", "HomographyTerms", "plane_groups", "epipolar_residuals", "homography_residuals", "sampson_F", "sampson_H"]
+__all__ = ["EpipolarTerm", "HomographyTerm", "HomographyTerms", "plane_groups", "epipolar_residuals",
+           "homography_residuals", "sampson_F", "sampson_H"]
 
 
 # Below this many points a term stores, for each of the 9 entries of vec(M), the quantities that are
@@ -297,6 +298,8 @@ class HomographyTerms(HomographyTerm):
         return lin
 
     def _group(self, sl):
+        """A view of one plane's columns with the attributes HomographyTerm's formulas read (X1, u,
+        v), for its map and its direct evaluation; no copy, no caches."""
         g = HomographyTerm.__new__(HomographyTerm)
         g.X1, g.u, g.v = self.X1[:, sl], self.u[sl], self.v[sl]
         return g
