@@ -504,6 +504,15 @@ def test_normalize_matrix_is_idempotent_and_fixes_sign_and_scale(M, c, sign):
     assert np.linalg.norm(v) == pytest.approx(1.0) and v[np.argmax(np.abs(v))] > 0
 
 
+@pytest.mark.parametrize("bad", [0.0, np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("where", [0, 5, 8])
+def test_normalize_matrix_rejects_zero_and_non_finite_matrices(bad, where):
+    M = np.zeros(9) if bad == 0.0 else np.linspace(-2.0, 1.0, 9)  # a NaN or inf entry anywhere
+    M[where] = bad
+    with pytest.raises(ValueError, match="finite non-zero"):
+        geo.normalize_matrix(M.reshape(3, 3))
+
+
 @settings(max_examples=100, **SETTINGS)
 @given(F=hnp.arrays(np.float64, (3, 3), elements=st.floats(-3, 3)),
        x=hnp.arrays(np.float64, st.tuples(st.integers(1, 10), st.just(4)), elements=st.floats(-3, 3)))

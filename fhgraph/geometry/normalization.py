@@ -70,14 +70,14 @@ def common_scale_transforms(x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray,
 def normalize_matrix(M: np.ndarray) -> np.ndarray:
     """Scale M to unit Frobenius norm with its entry of largest magnitude positive (F and H convention)."""
     M = np.asarray(M, dtype=float)
-    scale = np.abs(M).max() if M.size else 0.0
+    if not M.size:
+        raise ValueError("normalize_matrix: expected a finite non-zero matrix")
+    scale = M.flat[np.argmax(np.abs(M))]  # the entry of largest magnitude; a NaN or inf entry wins
     if not np.isfinite(scale) or scale == 0:
         raise ValueError("normalize_matrix: expected a finite non-zero matrix")
-    M = M / scale  # first to max |entry| 1, so that tiny or huge matrices do not under/overflow
-    M = M / np.linalg.norm(M)
-    flat = M.ravel()
-    if flat[np.argmax(np.abs(flat))] < 0:
-        M = -M
+    # by that entry first: it becomes +1 (the sign convention), and tiny or huge M do not under/overflow
+    M = M / scale
+    M /= np.sqrt(np.vdot(M, M))
     return M
 
 
