@@ -96,6 +96,7 @@ def estimate_homography(x1, x2, *, method: str = "lm", sigma=1.0, initial=None, 
     H = normalize_matrix(np.linalg.solve(T2, final["h"][0].reshape(3, 3) @ T1))
     res = np.sqrt(sampson_H(H, x1, x2))
     c0 = float(np.sum(sampson_H(H0, x1, x2)))
+    problem.release()  # the result keeps the points, not the residual terms' caches
     return HomographyResult(H=H, residuals=res, status=out.status, iterations=out.iterations, initial_cost=c0,
                             final_cost=float(np.sum(res**2)), cost_history=[2 * c * sigma**2 for c in out.history],
                             method="lm", sigma=sigma,

@@ -179,6 +179,9 @@ def test_results_keep_points_not_residual_terms():
     assert len(blob) < 20_000
     r2 = pickle.loads(blob)
     np.testing.assert_allclose(r2.covariance_F(), r.covariance_F(), rtol=1e-10, atol=1e-14)
+    m = sc.labels == 0
+    h = fhgraph.estimate_homography(sc.x1[m], sc.x2[m])
+    assert h._state["problem"]._terms is None
 
 
 def test_planes_evaluated_together_or_one_by_one_give_one_estimate(monkeypatch):
