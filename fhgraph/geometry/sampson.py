@@ -33,7 +33,7 @@ PRECOMPUTE_MAX_POINTS = 1024
 
 # HomographyTerms stacks planes up to this many points in all (see plane_groups); larger planes are
 # evaluated one by one: the stacked pass saves fixed costs per numpy operation, which only matter at
-# small N, while its temporaries grow with the total (measured at 100,000 matches: +34 MiB peak).
+# small N, while its temporaries grow with the total (measured at 100,000 matches: 85 MiB peak against 52).
 STACK_MAX_POINTS = 4096
 
 
