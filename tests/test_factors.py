@@ -24,7 +24,6 @@ def values(rng, parameterization, n_planes=2, free=False):
     return keys, v
 
 
-
 def epipolar(model, x1, x2, sigma, weights=None):
     return fac.epipolar_factor(model, EpipolarTerm(x1, x2), sigma, weights)
 
