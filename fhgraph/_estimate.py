@@ -348,7 +348,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         out, its = _irls(problem, out, robust, s, opts)
         iterations += its
     if sigma == "estimate":
-        sigma, sig_models = _estimate_sigma(problem, out.values, x1, x2, labels, ids, s)
+        sigma, sig_models = _estimate_sigma(problem, out.values, ids, s)
         problem.sigma = sigma * s
         problem.model_sigmas = sig_models
         if priors:  # the balance of data and priors depends on sigma: solve again from here
@@ -442,7 +442,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     return replace(r, labels=labels, inliers=inl, residuals=residuals)
 
 
-def _estimate_sigma(problem, values, x1, x2, labels, ids, s):
+def _estimate_sigma(problem, values, ids, s):
     """A posteriori sigma (pixels) and, for separate estimates, per-model sigmas (normalized frame)."""
     d = problem.distances(problem.read(values))
     n = len(ids)
@@ -453,7 +453,7 @@ def _estimate_sigma(problem, values, x1, x2, labels, ids, s):
         if dof <= 0:
             raise ValueError(f"sigma='estimate': no redundancy ({dof} degrees of freedom); pass sigma in pixels")
         return float(np.sqrt(cost / dof)) / s, {}
-    dof_F = len(x1) - 7
+    dof_F = len(problem.x1) - 7
     if dof_F <= 0:
         raise ValueError("sigma='estimate': F has no redundancy (N - 7 <= 0); pass sigma in pixels")
     sig_F = float(np.sqrt(np.sum(d["all"] ** 2) / dof_F))

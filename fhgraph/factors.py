@@ -274,9 +274,9 @@ class _Planes:
     """
 
     def __init__(self, model: Model, ks: list, term: HomographyTerms):
-        self.model, self.ks, self.term = model, list(ks), term
+        self.model, self.term = model, term
         self._ekey, self._mkey = model.keys.e, model.mkey
-        self._vkeys = [model.keys.v(k) for k in self.ks]
+        self._vkeys = [model.keys.v(k) for k in ks]
         self._pass = None  # (bytes of e2 and R or A, [bytes of v_k per plane], r, J or None)
 
     def get(self, values: gtsam.Values, g: int, want: bool):

@@ -168,7 +168,7 @@ def test_result_pickles_and_serializes():
 def test_results_keep_points_not_residual_terms():
     """The residual terms (precomputed maps, about 20x the points) serve the solve; a result, also
     after a covariance query and after pickling, keeps only the points, so many small results stay
-    small (a pickled result of 100 matches is a few kB)."""
+    small (a pickled result of 80 matches is about 6 kB)."""
     sc = simulate(3, sigma=1.0, rng=18)
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
     problem = r._state["problem"]
