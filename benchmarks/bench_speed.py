@@ -193,7 +193,7 @@ def framework_floor(result):
     import gtsam
 
     st = result._state
-    problem, values = st["problem"], st["problem"].values(st["params"])
+    problem, values = st.problem, st.problem.values(st.params)
     real = problem.graph()
     rng = np.random.default_rng(0)
     graph = gtsam.NonlinearFactorGraph()
@@ -235,10 +235,10 @@ def kernel_floor(result):
     before each evaluation, as a new step would. With :func:`framework_floor` and the linear estimates, it bounds
     from below what this design can reach with these kernels: Python factors and GTSAM's LM."""
     st = result._state
-    problem, params = st["problem"], st["params"]
+    problem, params = st.problem, st.params
     values = problem.values(params)
     terms = problem.terms()
-    model = problem.model()
+    model = problem.model
     Fn, Hn = problem.FH(params)
     Hs = np.array(Hn)
     its = max(int(result.iterations), 1)
@@ -488,22 +488,22 @@ def plot_scaling(scaling: dict, path: Path) -> None:
 
 # -- profile ------------------------------------------------------------------------------------
 PHASES = [  # (label, function name, file fragment) - cumulative times of these functions
-    ("estimate (total)", "estimate", "_estimate.py"),
-    ("input checks + plane checks", "_check_planes", "_estimate.py"),
+    ("estimate (total)", "estimate", "api.py"),
+    ("input checks + plane checks", "_check_planes", "refine.py"),
     ("dlt_homography (linear H)", "dlt_homography", "linear.py"),
-    ("_initial_F (8-point + plane-parallax candidates)", "_initial_F", "_estimate.py"),
-    ("  plane_parallax_F (3 calls, full SVD of (N - n_k) x 3)", "plane_parallax_F", "_estimate.py"),
+    ("_initial_F (8-point + plane-parallax candidates)", "_initial_F", "refine.py"),
+    ("  plane_parallax_F (3 calls, full SVD of (N - n_k) x 3)", "plane_parallax_F", "linear.py"),
     ("  eight_point", "eight_point", "linear.py"),
     ("algorithm1", "algorithm1", "parameterization.py"),
-    ("PairProblem.graph (factor building)", "graph", "_graph.py"),
-    ("solve (GTSAM LM incl. Python callbacks)", "solve", "_solve.py"),
+    ("PairProblem.graph (factor building)", "graph", "problem.py"),
+    ("solve (GTSAM LM incl. Python callbacks)", "solve", "solve.py"),
     ("  LevenbergMarquardtOptimizer.optimize", "optimize", "~"),
     ("  _epipolar_error callbacks", "_epipolar_error", "factors.py"),
     ("  _homography_error callbacks", "_homography_error", "factors.py"),
     ("    Sampson terms: linearize (both kinds)", "linearize", "sampson.py"),
     ("    Sampson terms: residuals (both kinds)", "residuals", "sampson.py"),
     ("  _linear_error (gauge) callbacks", "_linear_error", "factors.py"),
-    ("_cost_terms (final pixel costs)", "_cost_terms", "_estimate.py"),
+    ("result (pixel F, H, costs and residuals)", "_result", "refine.py"),
 ]
 
 

@@ -441,11 +441,11 @@ def _steal_fraction(t0: tuple, t1: tuple) -> float | None:
 def lm_step_times(pair_result) -> dict:
     """The parts of one LM iteration of the linked graph at its solution, best of 5 (CPU seconds).
 
-    Uses the graph the solve ran on (internal: ``TwoViewResult._state["linked"]``, the
+    Uses the graph the solve ran on (internal: ``TwoViewResult._state.linked``, the
     ``LinkedGraph``): linearize = ``graph.linearize`` (all factor callbacks with Jacobians),
     solve = ``GaussianFactorGraph.optimize`` (COLAMD + multifrontal elimination), error =
     ``graph.error`` (callbacks without Jacobians; LM evaluates it for each trial step)."""
-    lg = pair_result._state["linked"]
+    lg = pair_result._state.linked
     graph, values = lg.graph(), lg.values()
     lin = graph.linearize(values)
     return {"linearize": _best(lambda: graph.linearize(values)), "solve": _best(lin.optimize),
@@ -662,7 +662,7 @@ def bench_gtsam_overhead(cfg: Config, seed: int) -> dict:
     for V in cfg.overhead_chain_views:
         sq, pairs = sequence("chain3", V, cfg.chain_total, seed)
         res = build_graph(sq, pairs).optimize(links=("homography",))
-        lg = res.pairs[pairs[0]]._state["linked"]  # internal: the LinkedGraph the solve ran on
+        lg = res.pairs[pairs[0]]._state.linked  # internal: the LinkedGraph the solve ran on
         graph, values = lg.graph(), lg.values()
         t1 = min(_gn_seconds(graph, values, 1) for _ in range(2))
         t3 = min(_gn_seconds(graph, values, 3) for _ in range(2))

@@ -2,42 +2,51 @@
 
 Every H_k is compatible with F by construction (H_k^T F skew-symmetric): F = [e2]_x A_F and
 H_k = A_F - e2 v_k^T (Chen and Suter, IEEE T-RO 2009).
+
+The names below are imported on first use (PEP 562), so that ``import fhgraph.geometry`` (the
+pure-numpy core) loads neither gtsam nor OpenCV.
 """
 
-from . import datasets, geometry, metrics, simulate
-from ._errors import DegenerateError
-from ._estimate import estimate
-from .batch import estimate_many
-from ._homography import HomographyResult, estimate_homography
-from ._solve import Status
-from .options import SolverOptions
-from .planes import PlaneDetectionOptions, detect_planes, verify_labels
-from .priors import EpipolePrior, HomographyPrior
-from .result import TwoViewResult
-from .robust import RobustLoss
-from .viewgraph import ViewGraph, ViewGraphResult
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "DegenerateError",
-    "EpipolePrior",
-    "HomographyPrior",
-    "HomographyResult",
-    "PlaneDetectionOptions",
-    "RobustLoss",
-    "SolverOptions",
-    "Status",
-    "TwoViewResult",
-    "ViewGraph",
-    "ViewGraphResult",
-    "estimate",
-    "estimate_homography",
-    "estimate_many",
-    "detect_planes",
-    "verify_labels",
-    "datasets",
-    "geometry",
-    "metrics",
-    "simulate",
-]
+#: public name -> the module that defines it
+_EXPORTS = {
+    "DegenerateError": ".errors",
+    "EpipolePrior": ".priors",
+    "HomographyPrior": ".priors",
+    "HomographyResult": ".results",
+    "PlaneDetectionOptions": ".planes",
+    "RobustLoss": ".robust",
+    "SolverOptions": ".options",
+    "Status": ".results",
+    "TwoViewResult": ".results",
+    "ViewGraph": ".viewgraph",
+    "ViewGraphResult": ".viewgraph",
+    "estimate": ".api",
+    "estimate_homography": ".refine",
+    "estimate_many": ".batch",
+    "detect_planes": ".planes",
+    "verify_labels": ".planes",
+}
+_MODULES = ("datasets", "geometry", "metrics", "simulate")
+
+__all__ = sorted(_EXPORTS) + list(_MODULES)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    elif name in _MODULES:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module 'fhgraph' has no attribute {name!r}")
+    globals()[name] = value  # later look-ups find it directly
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ._errors import DegenerateError
+from .errors import DegenerateError
 from .geometry import sampson_F, sampson_H
 
 __all__ = ["estimate_auto", "robust_sigma"]

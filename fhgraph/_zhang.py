@@ -14,7 +14,7 @@ import numbers
 import numpy as np
 
 from ._checks import as_rng, check_matrix3
-from ._errors import DegenerateError
+from .errors import DegenerateError
 
 __all__ = ["zhang_distance"]
 

@@ -6,6 +6,7 @@ import concurrent.futures as cf
 import numbers
 
 from ._progress import draw
+from .api import estimate
 
 __all__ = ["estimate_many"]
 
@@ -14,8 +15,6 @@ _ERRORS = (ValueError, TypeError, NotImplementedError)
 
 
 def _one(job, kwargs):
-    from ._estimate import estimate
-
     x1, x2, labels = job
     return estimate(x1, x2, labels, **kwargs)
 

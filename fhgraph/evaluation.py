@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._estimate import estimate
+from .api import estimate
 from ._progress import draw
 from .geometry import fundamental_from_cameras, left_null_vector, project
 from .metrics import epipolar_error, transfer_error, zhang_distance

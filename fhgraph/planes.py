@@ -282,7 +282,7 @@ def compatible_homography(F, x1, x2) -> np.ndarray:
         ValueError: fewer than 3 matches; :class:`fhgraph.DegenerateError` when the view-1 points are
         collinear or every view-2 point lies at the epipole.
     """
-    from ._errors import DegenerateError
+    from .errors import DegenerateError
 
     F = chk.check_matrix3(F, "F")
     x1, x2 = chk.check_pair(x1, x2)
@@ -376,7 +376,7 @@ def _robust_F(x1, x2, t_F, confidence, opts: PlaneDetectionOptions):
     """F (3, 3) in pixels from OpenCV USAC plus Sampson refinement on its inliers, or None."""
     import cv2
 
-    from ._estimate import estimate
+    from .api import estimate
 
     method = cv2.USAC_MAGSAC if opts.F_method == "magsac" else cv2.USAC_ACCURATE
     try:
@@ -827,8 +827,8 @@ def _check_H_dict(H, ids) -> dict:
 
 def _fit_H(x1, x2, sigma):
     """DLT then Sampson LM (fhgraph.estimate_homography); None when the points do not fix an H."""
-    from ._errors import DegenerateError
-    from ._homography import estimate_homography
+    from .errors import DegenerateError
+    from .refine import estimate_homography
 
     try:
         return estimate_homography(x1, x2, method="lm", sigma=sigma).H
@@ -906,3 +906,22 @@ def verify_labels(x1, x2, labels, H=None, *, sigma=1.0, level=0.99) -> tuple[np.
         out[given & ~m] = -1
         report[k] = {"given": int(given.sum()), "kept": int(m.sum())}
     return out, report
+
+
+# TEMPORARY public names for fhgraph.api until the detection package lands
+robust_F = _robust_F
+energy_assignment = _energy_assignment
+
+
+def assignment_scores(F, H, x1, x2, sigma, t_F, t_H, rule="gric"):
+    from types import SimpleNamespace
+
+    from ._auto import _scores
+
+    return _scores(SimpleNamespace(F=F, H=H), x1, x2, sigma, t_F, t_H, rule)
+
+
+def robust_sigma(x1, x2, *, level=0.99, detection=None):
+    from ._auto import robust_sigma as rs
+
+    return rs(x1, x2, level=level, detection=detection)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import factors as fac
+from .graph import factors as fac
 
 __all__ = ["EpipolePrior", "HomographyPrior"]
 
@@ -43,7 +43,8 @@ class EpipolePrior:
         return self.e2.shape == (3,)
 
     def factors(self, problem) -> list:
-        return [fac.epipole_prior_factor(problem.keys, problem.T2, self.e2, self.cov, self.homogeneous)]
+        """The prior's factor in ``problem``'s graph (a :class:`fhgraph.graph.problem.PairProblem`)."""
+        return [fac.epipole_prior_factor(problem.keys, problem.frame.T2, self.e2, self.cov, self.homogeneous)]
 
 
 @dataclass(frozen=True)
@@ -72,29 +73,14 @@ class HomographyPrior:
         object.__setattr__(self, "H", H)
 
     def factors(self, problem) -> list:
+        """The prior's factor in ``problem``'s graph (a :class:`fhgraph.graph.problem.PairProblem`)."""
         if self.plane not in problem.plane_ids:
             raise ValueError(f"HomographyPrior: plane {self.plane} is not among the labelled planes "
                              f"{problem.plane_ids}")
         k = problem.plane_ids.index(self.plane)
-        # the plane's points in view 1, back in pixels
-        x = problem.x1[problem.labels == self.plane]
-        iT1 = np.linalg.inv(problem.T1)
-        xp = x @ iT1[:2, :2].T + iT1[:2, 2]
+        # the bounding box of the plane's points in view 1, in pixels
+        xp = problem.frame.points1_to_pixels(problem.data.x1[problem.data.labels == self.plane])
         lo, hi = xp.min(axis=0), xp.max(axis=0)
         corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
-        if problem.method == "joint":
-            model = problem.model()
-
-            def evaluate(values, want):
-                return model.H(values, k, want)
-
-            keys = model.H_keys(k)
-        else:
-            key = problem.keys.h(k)
-            eye = [np.eye(9)]
-
-            def evaluate(values, want):
-                return values.atVector(key).reshape(3, 3), (eye if want else None)
-
-            keys = [key]
-        return [fac.homography_prior_factor(keys, evaluate, problem.T1, problem.T2, corners, self.H, float(self.sigma))]
+        return [fac.homography_prior_factor(problem.model, k, problem.frame.T1, problem.frame.T2, corners, self.H,
+                                            float(self.sigma))]

@@ -35,26 +35,25 @@ estimate only slightly (the points are reweighted, not removed).
 
 Elimination: GTSAM's COLAMD ordering on the sparse graph; pairs only share factors with pairs of
 common triplets, so the cost grows about linearly with the number of pairs for a sequence. The
-Levenberg-Marquardt loop over the linked graph runs in Python (``_solve.solve(driver="python")``,
+Levenberg-Marquardt loop over the linked graph runs in Python (``graph.solve.solve(driver="python")``,
 GTSAM's algorithm and iterates): inside GTSAM's optimizer every Python factor call would get a copy
 of all the graph's variables, which made one iteration cost factors x variables.
 """
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
 
 from . import _checks as chk
-from . import factors as fac
-from ._estimate import _cost_terms, estimate
-from ._solve import SolveOutput, Status, solve
-from .geometry import left_null_vector, normalize_matrix, normalize_vector
+from .graph import links as lnk
+from .graph.solve import SolveOutput, solve
 from .options import as_options
-from .result import TwoViewResult
+from .refine import cost_terms, estimate_labelled
+from .results import Status, TwoViewResult
+from .uncertainty import Solution
 
 __all__ = ["ViewGraph", "ViewGraphResult"]
 
@@ -81,9 +80,9 @@ class LinkedGraph:
     link_sigma: float = 1.0
     sigma: float = 1.0
 
-    def pixel_model(self, p: int) -> fac.PixelModel:
+    def pixel_model(self, p: int) -> lnk.PixelModel:
         pr = self.problems[p]
-        return fac.PixelModel(pr.model(), pr.T1, pr.T2)
+        return lnk.PixelModel(pr.model, pr.frame.T1, pr.frame.T2)
 
     def link_factors(self) -> list:
         out = []
@@ -95,10 +94,10 @@ class LinkedGraph:
             return pms[p]
 
         for p_ij, k_ij, p_jk, k_jk, p_ik, k_ik, x in self.composition:
-            out.append(fac.homography_composition_factor(pm(p_ij), k_ij, pm(p_jk), k_jk, pm(p_ik), k_ik, x,
+            out.append(lnk.homography_composition_factor(pm(p_ij), k_ij, pm(p_jk), k_jk, pm(p_ik), k_ik, x,
                                                          self.link_sigma))
         for p_ik, p_jk, xi, xj, xk, W in self.transfer:
-            out.append(fac.epipolar_transfer_factor(pm(p_ik), pm(p_jk), xi, xj, xk, self.sigma, W))
+            out.append(lnk.epipolar_transfer_factor(pm(p_ik), pm(p_jk), xi, xj, xk, self.sigma, W))
         return out
 
     def graph(self, with_links: bool = True, with_priors: bool = True) -> gtsam.NonlinearFactorGraph:
@@ -107,9 +106,8 @@ class LinkedGraph:
             for f in pr.data_factors() + pr.gauge_factors():
                 g.add(f)
             if with_priors:
-                for prior in pr.priors:
-                    for f in prior.factors(pr):
-                        g.add(f)
+                for f in pr.prior_factors():
+                    g.add(f)
         if with_links:
             for f in self.link_factors():
                 g.add(f)
@@ -257,19 +255,19 @@ class ViewGraph:
         problems, params, singles = [], [], []
         for p, P in enumerate(pairs):
             try:
-                r = estimate(P.x1, P.x2, P.labels, sigma=self.sigma, parameterization=self.parameterization,
-                             options=opts, priors=P.priors)
+                r = estimate_labelled(P.x1, P.x2, P.labels, method="joint", sigma=self.sigma,
+                                      parameterization=self.parameterization, options=opts, priors=P.priors)
             except ValueError as exc:
                 raise type(exc)(f"pair ({P.i}, {P.j}): {exc}") from exc
-            pr = copy.copy(r._state["problem"])
-            pr.pair = p
+            pr = r._state.problem.on_pair(p)
             if weighting != "none":
                 w = weights[(P.i, P.j)]
-                pr.weights = {"off": w[P.labels < 0]}
+                groups = {"off": w[P.labels < 0]}
                 for k, pid in enumerate(pr.plane_ids):
-                    pr.weights[k] = w[P.labels == pid]
+                    groups[k] = w[P.labels == pid]
+                pr = pr.replace(noise=pr.noise.reweighted(groups))
             problems.append(pr)
-            params.append(r._state["params"])
+            params.append(r._state.params)
             singles.append(r)
         lg = LinkedGraph(problems=problems, params=params, link_sigma=link_sigma, sigma=self.sigma)
         skipped = []
@@ -333,28 +331,27 @@ class ViewGraph:
                 if len(common) == 0:
                     continue
                 xi, xj, xk = Pik.x1[a_idx], Pjk.x1[b_idx], Pik.x2[a_idx]
-                W = fac.transfer_whitening(singles[p_ik].F, singles[p_jk].F, xi, xj)
+                W = lnk.transfer_whitening(singles[p_ik].F, singles[p_jk].F, xi, xj)
                 lg.transfer.append((p_ik, p_jk, xi, xj, xk, W))
 
     def _pair_result(self, P, pr, params0, params, lg, out) -> TwoViewResult:
-        T1, T2 = pr.T1, pr.T2
-        iT2 = np.linalg.inv(T2)
+        frame = pr.frame
 
         def to_pixels(p):
             Fn, Hn = pr.FH(p)
-            return normalize_matrix(T2.T @ Fn @ T1), [normalize_matrix(iT2 @ H @ T1) for H in Hn]
+            return frame.F_to_pixels(Fn), [frame.H_to_pixels(H) for H in Hn]
 
         F0, H0 = to_pixels(params0)
         F, Hs = to_pixels(params)
-        _, c0 = _cost_terms(F0, H0, pr.plane_ids, P.x1, P.x2, P.labels)
-        res, c1 = _cost_terms(F, Hs, pr.plane_ids, P.x1, P.x2, P.labels)
-        state = {"problem": pr, "params": params, "T1": T1, "T2": T2, "s": pr.sigma / self.sigma, "cov_scale": 1.0,
-                 "linked": lg}
-        return TwoViewResult(F=F, H=dict(zip(pr.plane_ids, Hs)), e2=normalize_vector(left_null_vector(F)),
+        _, c0 = cost_terms(F0, H0, pr.plane_ids, P.x1, P.x2, P.labels)
+        res, c1 = cost_terms(F, Hs, pr.plane_ids, P.x1, P.x2, P.labels)
+        e2 = frame.e2_to_pixels(pr.model.epipole(params))  # F^T e2 = 0 exactly
+        return TwoViewResult(F=F, H=dict(zip(pr.plane_ids, Hs)), e2=e2,
                              labels=P.labels, inliers=np.ones(len(P.x1), bool), residuals=res, status=out.status,
                              iterations=out.iterations, initial_cost=c0, final_cost=c1,
                              cost_history=[2.0 * c * self.sigma**2 for c in out.history], method="joint",
-                             parameterization=self.parameterization, sigma=self.sigma, _state=state)
+                             parameterization=self.parameterization, sigma=self.sigma,
+                             _state=Solution(pr, params, linked=lg))
 
 
 def _epipole_angle(e_a: np.ndarray, e_b: np.ndarray, x: np.ndarray) -> float:

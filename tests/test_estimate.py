@@ -63,41 +63,40 @@ def test_final_cost_is_an_independent_evaluation_of_16():
     assert all(b <= a * (1 + 1e-12) for a, b in zip(r.cost_history, r.cost_history[1:]))
 
 
-def _pixel_cost(r, params):
+def _pixel_cost(r, params, x1, x2):
     """Cost (16) in pixels for a parameter set: an evaluation outside the solver's code path."""
     st = r._state
-    Fn, Hn = st["problem"].FH(params)
-    T1, T2 = st["T1"], st["T2"]
+    Fn, Hn = st.problem.FH(params)
+    T1, T2 = st.problem.frame.T1, st.problem.frame.T2
     F = T2.T @ Fn @ T1
     off = r.labels < 0
-    x1, x2 = st["x1"], st["x2"]
     c = sampson_F(F, x1[off], x2[off]).sum()
-    for k, H in zip(st["problem"].plane_ids, Hn):
+    for k, H in zip(st.problem.plane_ids, Hn):
         m = r.labels == k
         c += sampson_H(np.linalg.inv(T2) @ H @ T1, x1[m], x2[m]).sum()
     return c
 
 
-def _gradient(r, params, eps=1e-6):
+def _gradient(r, params, x1, x2, eps=1e-6):
     """Central-difference gradient of (16) in the tangent space (Unit3 basis for e2)."""
     g = []
     u = gtsam.Unit3(params["e"])
     for d in eps * np.eye(2):
         p1, p2 = dict(params), dict(params)
         p1["e"], p2["e"] = u.retract(d).point3(), u.retract(-d).point3()
-        g.append((_pixel_cost(r, p1) - _pixel_cost(r, p2)) / (2 * eps))
+        g.append((_pixel_cost(r, p1, x1, x2) - _pixel_cost(r, p2, x1, x2)) / (2 * eps))
     for name in ("R", "A"):
         if name in params:
             for d in eps * np.eye(len(params[name])):
                 p1, p2 = dict(params), dict(params)
                 p1[name], p2[name] = params[name] + d, params[name] - d
-                g.append((_pixel_cost(r, p1) - _pixel_cost(r, p2)) / (2 * eps))
+                g.append((_pixel_cost(r, p1, x1, x2) - _pixel_cost(r, p2, x1, x2)) / (2 * eps))
     for k in range(len(params["v"])):
         for d in eps * np.eye(3):
             p1, p2 = dict(params), dict(params)
             p1["v"], p2["v"] = list(params["v"]), list(params["v"])
             p1["v"][k], p2["v"][k] = params["v"][k] + d, params["v"][k] - d
-            g.append((_pixel_cost(r, p1) - _pixel_cost(r, p2)) / (2 * eps))
+            g.append((_pixel_cost(r, p1, x1, x2) - _pixel_cost(r, p2, x1, x2)) / (2 * eps))
     return np.array(g)
 
 
@@ -105,10 +104,10 @@ def _gradient(r, params, eps=1e-6):
 def test_joint_result_is_a_real_minimum_of_16(parameterization):
     sc = simulate(3, sigma=1.0, rng=14)
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, parameterization=parameterization)
-    r._state["x1"], r._state["x2"] = sc.x1, sc.x2
-    assert _pixel_cost(r, r._state["params"]) == pytest.approx(r.final_cost, rel=1e-10)
-    g_final = np.linalg.norm(_gradient(r, r._state["params"]))
-    g_init = np.linalg.norm(_gradient(r, r._state["problem"].gauge))
+    x = sc.x1, sc.x2
+    assert _pixel_cost(r, r._state.params, *x) == pytest.approx(r.final_cost, rel=1e-10)
+    g_final = np.linalg.norm(_gradient(r, r._state.params, *x))
+    g_init = np.linalg.norm(_gradient(r, r._state.problem.gauge, *x))
     assert g_final < 1e-6 * g_init
     # no worse than LM started from the true parameters
     rt = fhgraph.estimate(sc.x1, sc.x2, sc.labels, parameterization=parameterization,
@@ -171,17 +170,17 @@ def test_results_keep_points_not_residual_terms():
     small (a pickled result of 80 matches is about 6 kB)."""
     sc = simulate(3, sigma=1.0, rng=18)
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
-    problem = r._state["problem"]
-    assert problem._terms is None
+    data = r._state.problem.data
+    assert not data._terms
     r.covariance_F()
-    assert problem._terms is None
+    assert not data._terms
     blob = pickle.dumps(r)
     assert len(blob) < 20_000
     r2 = pickle.loads(blob)
     np.testing.assert_allclose(r2.covariance_F(), r.covariance_F(), rtol=1e-10, atol=1e-14)
     m = sc.labels == 0
     h = fhgraph.estimate_homography(sc.x1[m], sc.x2[m])
-    assert h._state["problem"]._terms is None
+    assert not h._state.problem.data._terms
 
 
 def test_planes_evaluated_together_or_one_by_one_give_one_estimate(monkeypatch):

@@ -3,14 +3,17 @@ import numpy as np
 import pytest
 
 import fhgraph
-from fhgraph import factors as fac
+from fhgraph.graph import factors as fac
+from fhgraph.graph import links
+from fhgraph.graph.keys import Keys
+from fhgraph.graph.models import JointFull, JointReduced, Separate
 from fhgraph.geometry.sampson import EpipolarTerm, HomographyTerm, HomographyTerms
 from fhgraph.simulate import simulate
 from fhgraph.testing import max_jacobian_error
 
 
 def values(rng, parameterization, n_planes=2, free=False):
-    keys = fac.Keys(3)
+    keys = Keys(3)
     v = gtsam.Values()
     v.insert(keys.e, gtsam.Unit3(rng.normal(size=3)))
     if parameterization == "full":
@@ -28,20 +31,26 @@ def epipolar(model, x1, x2, sigma, weights=None):
     return fac.epipolar_factor(model, EpipolarTerm(x1, x2), sigma, weights)
 
 
+def joint(keys, parameterization, j, n_planes=3):
+    """A joint model (reduced or full) on ``keys`` with zero row j."""
+    return (JointFull if parameterization == "full" else JointReduced)(keys, n_planes, j)
+
+
 def plane(model, k, x1, x2, sigma, weights=None):
     """The factor of plane position k alone."""
-    return fac.homography_factors(model, HomographyTerms([x1], [x2]), [k], sigma, [weights])[0]
+    return fac.homography_factors(model, HomographyTerms([x1], [x2]), [k], [sigma], [weights])[0]
 
 
-def free(key, x1, x2, sigma, weights=None):
-    return fac.free_homography_factor(key, HomographyTerm(x1, x2), sigma, weights)
+def free(keys, k, x1, x2, sigma, weights=None):
+    """The factor of the free homography h_k (a separate estimate's plane)."""
+    return fac.homography_factor(Separate(keys, k + 1), k, HomographyTerm(x1, x2), sigma, weights)
 
 
 @pytest.mark.parametrize("parameterization", ["reduced", "full"])
 @pytest.mark.parametrize("j", [0, 2])
 def test_every_data_factor_jacobian_matches_central_differences(rng, parameterization, j):
     keys, v = values(rng, parameterization, free=True)
-    model = fac.Model(keys, parameterization, j)
+    model = joint(keys, parameterization, j)
     x1, x2 = rng.normal(size=(15, 2)), rng.normal(size=(15, 2))
     w = rng.uniform(0.2, 1.0, 15)
     factors = [
@@ -49,10 +58,33 @@ def test_every_data_factor_jacobian_matches_central_differences(rng, parameteriz
         epipolar(model, x1, x2, 0.3, weights=w),
         plane(model, 1, x1, x2, 0.3),
         plane(model, 0, x1, x2, 0.3, weights=w),
-        free(keys.h(1), x1, x2, 0.3),
+        free(keys, 1, x1, x2, 0.3),
     ]
     for f in factors:
         assert max_jacobian_error(f, v) < 1e-7
+
+
+@pytest.mark.parametrize("parameterization", ["reduced", "full"])
+def test_whitened_plane_factors_match_central_differences_and_scalar_weights(rng, parameterization):
+    """Per-point 2x2 whitening of the homography rows (the noise model's anisotropic hook): its
+    Jacobians are right, and W_i = c_i I gives exactly the factor weighted by c_i."""
+    keys, v = values(rng, parameterization, free=True)
+    model = joint(keys, parameterization, 0)
+    x1, x2 = rng.normal(size=(12, 2)), rng.normal(size=(12, 2))
+    W = rng.normal(size=(12, 2, 2)) + 2 * np.eye(2)
+    for f in (plane(model, 1, x1, x2, 0.3, W), free(keys, 1, x1, x2, 0.3, W)):
+        assert max_jacobian_error(f, v) < 1e-7
+    c = rng.uniform(0.2, 1.0, 12)
+    for whitened, weighted in ((plane(model, 0, x1, x2, 0.3, c[:, None, None] * np.eye(2)), plane(model, 0, x1, x2, 0.3, c)),
+                               (free(keys, 1, x1, x2, 0.3, c[:, None, None] * np.eye(2)), free(keys, 1, x1, x2, 0.3, c))):
+        assert whitened.error(v) == pytest.approx(weighted.error(v), rel=1e-12)
+        np.testing.assert_allclose(whitened.linearize(v).jacobian()[0], weighted.linearize(v).jacobian()[0],
+                                   rtol=1e-12, atol=1e-12)
+    # a rotation mixes the two rows without changing the cost; a plain W changes it
+    t = rng.uniform(0, np.pi, 12)
+    Q = np.stack([np.stack([np.cos(t), -np.sin(t)], -1), np.stack([np.sin(t), np.cos(t)], -1)], 1)
+    assert plane(model, 0, x1, x2, 0.3, Q).error(v) == pytest.approx(plane(model, 0, x1, x2, 0.3).error(v), rel=1e-12)
+    assert plane(model, 0, x1, x2, 0.3, W).error(v) != pytest.approx(plane(model, 0, x1, x2, 0.3).error(v), rel=1e-3)
 
 
 def _check_linear_gauge(f, v, C_by_key, d, sigma):
@@ -113,11 +145,11 @@ def test_plane_factors_sharing_one_evaluation_are_each_plane_alone(rng, paramete
     the stored pass), with planes above and below the size that uses precomputed maps."""
     monkeypatch.setattr("fhgraph.geometry.sampson.PRECOMPUTE_MAX_POINTS", 12)
     keys, v = values(rng, parameterization, n_planes=3)
-    model = fac.Model(keys, parameterization, 1)
+    model = joint(keys, parameterization, 1)
     pts = [(rng.normal(size=(n, 2)), rng.normal(size=(n, 2))) for n in (7, 15, 5)]
     w = [None, rng.uniform(0.2, 1.0, 15), rng.uniform(0.2, 1.0, 5)]
     shared = fac.homography_factors(model, HomographyTerms([a for a, _ in pts], [b for _, b in pts]), [0, 1, 2],
-                                    0.3, w)
+                                    [0.3] * 3, w)
     alone = [plane(model, k, a, b, 0.3, w[k]) for k, (a, b) in enumerate(pts)]
     vals = [v]
     for k in (1, 2, 0):  # values that differ from the previous ones in one plane's v_k only
@@ -137,7 +169,7 @@ def test_plane_factors_sharing_one_evaluation_are_each_plane_alone(rng, paramete
 
 def test_residuals_are_whitened_by_sigma(rng):
     keys, v = values(rng, "reduced", n_planes=1)
-    model = fac.Model(keys, "reduced", 2)
+    model = joint(keys, "reduced", 2)
     x1, x2 = rng.normal(size=(10, 2)), rng.normal(size=(10, 2))
     a = plane(model, 0, x1, x2, 1.0).error(v)
     b = plane(model, 0, x1, x2, 0.5).error(v)
@@ -145,7 +177,7 @@ def test_residuals_are_whitened_by_sigma(rng):
 
 
 def test_keys_are_distinct_across_pairs_and_planes():
-    k0, k1 = fac.Keys(0), fac.Keys(1)
+    k0, k1 = Keys(0), Keys(1)
     ks = [k0.e, k0.R, k0.A, k0.v(0), k0.v(1), k0.h(0), k1.e, k1.R, k1.v(0), k1.h(0)]
     assert len(set(ks)) == len(ks)
 
@@ -162,7 +194,7 @@ def test_compressed_factors_are_the_same_least_squares_problem(rng, parameteriza
     """Above COMPRESS_MIN_ROWS a data factor hands GTSAM a square system instead of its rows: the same
     error, and the same normal equations, right-hand side and linearized cost at every linearization."""
     keys, v = values(rng, parameterization, free=True)
-    model = fac.Model(keys, parameterization, 1)
+    model = joint(keys, parameterization, 1)
     x1, x2 = rng.normal(size=(40, 2)), rng.normal(size=(40, 2))
     w = rng.uniform(0.2, 1.0, 40)
     builders = [
@@ -170,7 +202,7 @@ def test_compressed_factors_are_the_same_least_squares_problem(rng, parameteriza
         lambda: epipolar(model, x1, x2, 0.3, weights=w),
         lambda: plane(model, 1, x1, x2, 0.3),
         lambda: plane(model, 0, x1, x2, 0.3, weights=w),
-        lambda: free(keys.h(1), x1, x2, 0.3),
+        lambda: free(keys, 1, x1, x2, 0.3),
     ]
     for build in builders:
         monkeypatch.setattr(fac, "COMPRESS_MIN_ROWS", 10**9)
@@ -189,7 +221,7 @@ def test_estimate_with_compressed_factors_is_the_same_estimate(monkeypatch):
     a = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
     monkeypatch.setattr(fac, "COMPRESS_MIN_ROWS", 50)  # every data factor of this scene compressed
     b = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
-    assert b._state["problem"].graph().at(0).dim() == 9  # e (2) + R (6) + 1
+    assert b._state.problem.graph().at(0).dim() == 9  # e (2) + R (6) + 1
     assert b.iterations == a.iterations
     np.testing.assert_allclose(b.F, a.F, atol=1e-10)
     for k in a.H:
@@ -201,7 +233,7 @@ def test_estimate_with_compressed_factors_is_the_same_estimate(monkeypatch):
 
 
 def _pair_values(rng, v, pair, parameterization, n_planes=2):
-    keys = fac.Keys(pair)
+    keys = Keys(pair)
     v.insert(keys.e, gtsam.Unit3(rng.normal(size=3)))
     v.insert(keys.A if parameterization == "full" else keys.R, rng.normal(size=9 if parameterization == "full" else 6))
     for k in range(n_planes):
@@ -222,13 +254,13 @@ def test_link_factor_jacobians_match_central_differences(rng, parameterization):
     pms = []
     for pair, j in ((0, 2), (1, 0), (2, 1)):
         keys = _pair_values(rng, v, pair, parameterization)
-        pms.append(fac.PixelModel(fac.Model(keys, parameterization, j), _similarity(rng), _similarity(rng)))
+        pms.append(links.PixelModel(joint(keys, parameterization, j), _similarity(rng), _similarity(rng)))
     pm_ij, pm_jk, pm_ik = pms
     x = rng.normal(size=(6, 2))
-    f = fac.homography_composition_factor(pm_ij, 0, pm_jk, 1, pm_ik, 0, x, 0.7)
+    f = links.homography_composition_factor(pm_ij, 0, pm_jk, 1, pm_ik, 0, x, 0.7)
     assert len(f.keys()) == 9 and max_jacobian_error(f, v) < 1e-6
     xi, xj, xk = rng.normal(size=(3, 5, 2))
     W = np.linalg.cholesky(np.linalg.inv(np.eye(2) + 0.3 * np.eye(2)))[None].repeat(5, axis=0)
     for weights in (None, W):
-        f = fac.epipolar_transfer_factor(pm_ik, pm_jk, xi, xj, xk, 0.7, weights)
+        f = links.epipolar_transfer_factor(pm_ik, pm_jk, xi, xj, xk, 0.7, weights)
         assert len(f.keys()) == 4 and max_jacobian_error(f, v) < 1e-6

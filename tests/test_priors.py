@@ -59,8 +59,8 @@ def test_prior_factors_have_correct_jacobians(scene):
     from fhgraph.testing import max_jacobian_error
 
     r = fhgraph.estimate(scene.x1, scene.x2, scene.labels)
-    problem = r._state["problem"]
-    values = problem.values(r._state["params"])
+    problem = r._state.problem
+    values = problem.values(r._state.params)
     for prior in (fhgraph.EpipolePrior(e2=pix(r.e2) + 3.0, cov=np.eye(2)),
                   fhgraph.EpipolePrior(e2=r.e2 + 0.01, cov=np.eye(2) * 1e-4),
                   fhgraph.HomographyPrior(plane=1, H=scene.H[1], sigma=0.5)):

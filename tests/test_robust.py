@@ -47,9 +47,9 @@ def test_irls_fixed_point_is_stationary_for_the_robust_cost(contaminated):
 
     # a compatible perturbation: move the joint parameters through the problem's own model
     st = r._state
-    pr, p = st["problem"], st["params"]
+    pr, p = st.problem, st.params
     rng = np.random.default_rng(1)
-    T1, T2 = st["T1"], st["T2"]
+    T1, T2 = pr.frame.T1, pr.frame.T2
     iT2 = np.linalg.inv(T2)
 
     def cost_params(q):
@@ -58,7 +58,7 @@ def test_irls_fixed_point_is_stationary_for_the_robust_cost(contaminated):
 
     c0 = cost_params(p)
     assert c0 == pytest.approx(r.robust_cost, rel=1e-9)
-    plain = fhgraph.estimate(sc.x1, x2, sc.labels)._state["params"]  # where IRLS started (same frames)
+    plain = fhgraph.estimate(sc.x1, x2, sc.labels)._state.params  # where IRLS started (same frames)
 
     def slope(q, d, h=1e-6):
         a_ = {"e": q["e"], "R": q["R"] + h * d[:6], "v": [v + h * d[6 + 3 * k: 9 + 3 * k] for k, v in enumerate(q["v"])]}

@@ -1,4 +1,4 @@
-"""The Python-driven Levenberg-Marquardt loop (``_solve.solve(..., driver="python")``) against
+"""The Python-driven Levenberg-Marquardt loop (``fhgraph.graph.solve.solve(..., driver="python")``) against
 ``gtsam.LevenbergMarquardtOptimizer``: the same algorithm, so the same iterates."""
 
 import gtsam
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import fhgraph
-from fhgraph import _solve, viewgraph
+from fhgraph import viewgraph
+from fhgraph.graph import solve as _solve
 from fhgraph.options import SolverOptions
 from fhgraph.simulate import simulate, simulate_sequence
 
@@ -15,7 +16,7 @@ def _joint_problem(seed, sigma=1.0, perturb=0.0):
     sc = simulate(2, sigma=sigma, rng=seed)
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, options={"max_iterations": 1})
     st = r._state
-    problem, params = st["problem"], st["params"]
+    problem, params = st.problem, st.params
     if perturb:  # start away from the minimum so that LM has work to do (and rejects steps)
         rng = np.random.default_rng(seed)
         params = {k: (v + perturb * rng.normal(size=np.shape(v)) if k != "v" else
@@ -60,11 +61,11 @@ def test_python_driver_reproduces_gtsams_iterates_on_a_linked_graph(monkeypatch)
 def test_python_driver_limits_and_tolerances():
     graph, initial = _joint_problem(6, perturb=0.5)
     out = _solve.solve(graph, initial, SolverOptions(max_iterations=1), driver="python")
-    assert out.iterations == 1 and out.status == _solve.Status.MAX_ITERATIONS and len(out.history) == 2
+    assert out.iterations == 1 and out.status == fhgraph.Status.MAX_ITERATIONS and len(out.history) == 2
     assert out.history[1] < out.history[0]
     big = graph.error(initial) * 2
     out = _solve.solve(graph, initial, SolverOptions(error_tolerance=big), driver="python")
-    assert out.iterations == 0 and out.status == _solve.Status.CONVERGED
+    assert out.iterations == 0 and out.status == fhgraph.Status.CONVERGED
     # diagonal damping is GTSAM's (its Hessian diagonal is not exposed to Python): the same result
     opts = SolverOptions(diagonal_damping=True)
     a, b = _solve.solve(graph, initial, opts), _solve.solve(graph, initial, opts, driver="python")
@@ -92,7 +93,7 @@ def test_python_driver_passes_the_callers_values_to_python_factors():
     values.insert(key, np.zeros(2))
     out = _solve.solve(graph, values, SolverOptions(), driver="python")
     np.testing.assert_allclose(out.values.atVector(key), [1.0, 2.0], atol=1e-12)
-    assert out.status == _solve.Status.CONVERGED
+    assert out.status == fhgraph.Status.CONVERGED
     assert seen[0] is values and seen[1] is values  # the first error and the first linearization
     seen.clear()
     _solve.solve(graph, values, SolverOptions())

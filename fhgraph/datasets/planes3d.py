@@ -19,7 +19,7 @@ import numpy as np
 
 from .._checks import check_int as _check_int
 from .._checks import as_rng
-from .._errors import DegenerateError
+from ..errors import DegenerateError
 
 __all__ = ["plane_fit", "plane_labels_from_points3d"]
 

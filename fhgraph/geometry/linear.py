@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .normalization import hartley_parts, normalize_matrix, similarity
+from .normalization import hartley_parts, normalize_matrix, similarity, to_homogeneous
+from .parameterization import skew
 
-__all__ = ["eight_point", "dlt_homography", "enforce_rank2"]
+__all__ = ["eight_point", "dlt_homography", "enforce_rank2", "plane_parallax_F"]
 
 
 def enforce_rank2(F: np.ndarray) -> np.ndarray:
@@ -68,3 +69,18 @@ def dlt_homography(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     # H in pixels: T2^-1 H T1, T2^-1 = [[1/s, 0, c], [0, 1/s, c], [0, 0, 1]]
     iT2 = np.array([[1.0 / s2, 0.0, c2[0]], [0.0, 1.0 / s2, c2[1]], [0.0, 0.0, 1.0]])
     return normalize_matrix(iT2 @ H @ similarity(c1, s1))
+
+
+def plane_parallax_F(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray | None:
+    """F = [e2]_x H from a plane's H and >= 2 (N, 2) pixel matches off that plane (H&Z Sec. 13.3,
+    plane + parallax), unit norm; None when fewer than 2 matches show parallax.
+
+    Each off-plane match gives a line x2 x (H x1) through e2; e2 is their least-squares meet.
+    """
+    lines = np.cross(to_homogeneous(x2), to_homogeneous(x1) @ H.T)
+    norms = np.linalg.norm(lines, axis=1)
+    keep = norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300)
+    if keep.sum() < 2:  # matches that H maps exactly carry no parallax
+        return None
+    _, _, Vt = np.linalg.svd(lines[keep] / norms[keep, None], full_matrices=False)
+    return normalize_matrix(skew(Vt[-1]) @ H)

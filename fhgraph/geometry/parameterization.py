@@ -36,6 +36,8 @@ __all__ = [
     "fit_v",
     "algorithm1",
     "reduced_to_full",
+    "selection_matrix",
+    "kron_I3",
 ]
 
 
@@ -62,7 +64,7 @@ def embed_R(R: np.ndarray, j: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=3)
-def _selection(j: int) -> np.ndarray:
+def selection_matrix(j: int) -> np.ndarray:
     """d vec(A_F) / d R, (9, 6) (cached, read-only)."""
     S = np.zeros((9, 6))
     for r, i in enumerate(_rows(j)):
@@ -119,7 +121,7 @@ def reduced_jacobians(e2: np.ndarray, R: np.ndarray, vs: list[np.ndarray], j: in
     (9, 3), ``dH_dR`` (9, 6, the same for every plane) and ``dH_dv[k]`` (9, 3).
     """
     A = embed_R(R, j)
-    S = _selection(j)
+    S = selection_matrix(j)
     return {
         "dF_de": _dF_de(A),
         "dF_dR": kron_I3(skew(e2)) @ S,

@@ -1,27 +1,16 @@
-"""Running Levenberg-Marquardt on a graph and recording what happened."""
+"""Levenberg-Marquardt on a graph (GTSAM's optimizer, or its steps driven from Python) and what happened."""
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 
 import gtsam
 import numpy as np
 
-from .options import SolverOptions
+from ..options import SolverOptions
+from ..results import Status
 
-__all__ = ["Status", "SolveOutput", "solve"]
-
-
-class Status(str, enum.Enum):
-    """How an estimate ended."""
-
-    CONVERGED = "converged"
-    MAX_ITERATIONS = "max_iterations"
-    LINEAR = "linear"  # closed form, no iterations (method="linear")
-
-    def __str__(self) -> str:
-        return self.value
+__all__ = ["SolveOutput", "solve", "lm_params"]
 
 
 @dataclass

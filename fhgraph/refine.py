@@ -1,0 +1,418 @@
+"""Refinement of labelled matches: check -> initialize -> refine -> result, for every model and for one H alone.
+
+:func:`estimate_labelled` is ``fhgraph.estimate`` with labels given (the API layer, :mod:`fhgraph.api`,
+checks the common arguments and composes detection and refinement for ``labels=None``);
+:func:`estimate_homography` estimates one homography alone. Both are pipelines of named steps over
+immutable problems (:class:`fhgraph.graph.problem.PairProblem`):
+
+1. check: labels, planes (collinearity), whether the model is determined, priors, robust loss;
+2. initialize: the linear estimates (normalized 8-point F, DLT H_k, or a warm start), the model's
+   parameters from them (Algorithm 1) in the common-scale normalized frame;
+3. refine: Levenberg-Marquardt, restarted from where a slow run ended, IRLS for a robust loss, the
+   a posteriori sigma;
+4. result: F, H_k, e2, costs and residuals in pixels, and the :class:`fhgraph.uncertainty.Solution`
+   that answers covariance queries.
+
+The model of an estimate is a class of :mod:`fhgraph.graph.models` (``model_class``); nothing here
+switches on which one it is beyond the attributes the class declares.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _checks as chk
+from .errors import DegenerateError
+from .geometry import dlt_homography, eight_point, left_null_vector, normalize_matrix, normalize_vector, sampson_F, \
+    sampson_H
+from .geometry.degeneracy import design_rank, group_line_distances, is_collinear
+from .geometry.frames import Frame
+from .geometry.linear import plane_parallax_F
+from .graph.keys import Keys
+from .graph.models import PairModel, SingleHomography, model_class
+from .graph.noise import ResidualNoise
+from .graph.problem import PairData, PairProblem
+from .graph.solve import SolveOutput, solve
+from .options import SolverOptions, as_options
+from .results import HomographyResult, Status, TwoViewResult
+from .robust import RobustLoss
+from .uncertainty import Solution
+
+__all__ = ["METHODS", "PARAMETERIZATIONS", "estimate_labelled", "estimate_homography", "split_labels",
+           "cost_terms"]
+
+#: the estimation methods of :func:`fhgraph.estimate` (the paper's SIMU, LM and NORM)
+METHODS = ("joint", "separate", "linear")
+PARAMETERIZATIONS = ("reduced", "full")
+
+#: a solve that takes more iterations than this is restarted from its end (see _refine), at most
+#: _MAX_RESTARTS times; well-conditioned problems take 3-6 iterations
+_RESTART_AFTER = 30
+_MAX_RESTARTS = 10
+
+
+def split_labels(labels: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """(mask of points on no plane, sorted plane ids)."""
+    return labels < 0, sorted(int(k) for k in np.unique(labels[labels >= 0]))
+
+
+def cost_terms(F, Hs, ids, x1, x2, labels):
+    """Per-point residuals (pixels) and their cost (16), from pixel-frame F and H_k (plane ids ``ids``)."""
+    res = np.zeros(len(x1))
+    off = labels < 0
+    if off.any():
+        res[off] = np.sqrt(sampson_F(F, x1[off], x2[off]))
+    for pid, H in zip(ids, Hs):
+        m = labels == pid
+        res[m] = np.sqrt(sampson_H(H, x1[m], x2[m]))
+    return res, float(np.sum(res**2))
+
+
+# -- 1. check --------------------------------------------------------------------------------------
+
+def _check_planes(x1, x2, labels, sigma):
+    off, ids = split_labels(labels)
+    if not ids:
+        return off, ids
+    on = ~off
+    pos = np.searchsorted(ids, labels[on])
+    n = np.bincount(pos, minlength=len(ids))
+    for pid, c in zip(ids, n):
+        if c < 4:
+            raise ValueError(f"labels: plane {pid} has {c} point(s); a plane needs at least 4 points")
+    # both views in one pass: view 2's groups are numbered after view 1's
+    G = len(ids)
+    along, across = group_line_distances(np.concatenate([x1[on], x2[on]]), np.concatenate([pos, pos + G]),
+                                         np.concatenate([n, n]))
+    for k, pid in enumerate(ids):
+        for name, g in (("view 1", k), ("view 2", G + k)):
+            limit = sigma if sigma != "estimate" else 1e-6 * along[g]
+            if across[g] <= limit:
+                raise DegenerateError(
+                    f"plane {pid}: its {n[k]} points are (nearly) collinear in {name} (RMS distance "
+                    f"{across[g]:.3g} px to their best line, not more than {limit:.3g} px, the noise level), "
+                    "so its homography is not determined; label them -1 or add points that span the plane")
+    return off, ids
+
+
+def _check_determined(x1, x2, labels, ids: list, model: type[PairModel]):
+    off = labels < 0
+    n_off, n = int(off.sum()), len(x1)
+    if not ids and n < 8:
+        raise ValueError(f"x1, x2: {n} point(s) on no plane; F needs at least 8 points when no plane is labelled")
+    if len(ids) == 1 and n_off < 2:
+        raise DegenerateError(
+            f"all points but {n_off} lie on plane {ids[0]}: F is not determined (it needs at least 2 points "
+            "off the plane, or a second plane); the homography still is: use "
+            "fhgraph.estimate_homography(x1, x2) for it alone")
+    if model.independent or not ids:
+        # F from the epipolar constraints of all points: needs an 8-dimensional row space (a joint
+        # model with a plane gets the rest from the plane)
+        rank = design_rank(x1, x2, 1)
+        if rank < 8 and not (not model.independent and len(ids) >= 1):
+            raise DegenerateError(
+                f"no epipole can be found: the {n} matches give only {rank} independent epipolar equations "
+                "(F needs 8): too few distinct matches, repeated points, or all points on one plane (then "
+                "label them as a plane and use fhgraph.estimate_homography)"
+                + (f"; the points off plane {ids[0]} seem to lie on it" if len(ids) == 1 else ""))
+    if model.independent:  # each H alone from its own points (the joint H also borrows from F)
+        for pid in ids:
+            m = labels == pid
+            if design_rank(x1[m], x2[m], 2) < 8:
+                raise DegenerateError(
+                    f"plane {pid}: its {int(m.sum())} points do not determine a homography (fewer than 4 in "
+                    "general position, e.g. all but one collinear); use method='joint' with points off the "
+                    "plane, or add points that span the plane")
+
+
+def _check_priors(priors, method: str) -> tuple:
+    if priors is not None and not isinstance(priors, (list, tuple)):
+        raise TypeError(f"priors: expected a list of fhgraph prior objects, got {type(priors).__name__}")
+    priors = tuple(priors or ())
+    for p in priors:
+        if not hasattr(p, "factors"):
+            raise TypeError(f"priors: expected fhgraph prior objects, got {type(p).__name__}")
+    if priors and method == "linear":
+        raise ValueError("priors: the linear method takes no priors; use method='joint' or 'separate'")
+    return priors
+
+
+def _check_robust(robust, method: str):
+    if robust is not None and not isinstance(robust, RobustLoss):
+        raise TypeError(f"robust: expected a fhgraph.RobustLoss or None, got {type(robust).__name__}")
+    if robust is not None and method == "linear":
+        raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
+    return robust
+
+
+def _parse_initial(initial, ids):
+    """(F or None, {plane id: H}) from a warm start dict or a previous result."""
+    if initial is None:
+        return None, {}
+    if hasattr(initial, "F") and hasattr(initial, "H"):
+        initial = {"F": initial.F, "H": initial.H}
+    if not isinstance(initial, dict):
+        raise TypeError(f"initial: expected a dict with 'F' and/or 'H', a result, or None, got {type(initial).__name__}")
+    unknown = sorted(set(initial) - {"F", "H"})
+    if unknown:
+        raise ValueError(f"initial: unknown key(s) {unknown}; expected 'F' and/or 'H'")
+    F = initial.get("F")
+    if F is not None:
+        F = chk.check_matrix3(F, "initial['F']")
+    Hd = initial.get("H") or {}
+    if not isinstance(Hd, dict):
+        raise TypeError("initial['H']: expected a dict plane id -> (3, 3) H")
+    out = {}
+    for k, H in Hd.items():
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise TypeError(f"initial['H']: expected integer plane ids as keys, got {k!r}")
+        if int(k) not in ids:
+            raise ValueError(f"initial['H']: plane {k} is not among the labelled planes {ids}")
+        out[int(k)] = chk.check_matrix3(H, f"initial['H'][{k}]")
+    return F, out
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    """Checked inputs of a labelled estimate (pixels)."""
+
+    x1: np.ndarray
+    x2: np.ndarray
+    labels: np.ndarray
+    ids: list
+    method: str
+    model: type | None  # the model class (None for method="linear")
+    sigma: object  # pixels, or "estimate"
+    options: SolverOptions
+    priors: tuple
+    robust: RobustLoss | None
+    F0: np.ndarray | None  # warm start
+    H0: dict
+
+
+def _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust) -> _Inputs:
+    labels = chk.check_labels(labels, len(x1))
+    _, ids = _check_planes(x1, x2, labels, sigma)
+    model = None if method == "linear" else model_class(method, parameterization)
+    _check_determined(x1, x2, labels, ids, model or model_class("separate"))
+    priors = _check_priors(priors, method)
+    robust = _check_robust(robust, method)
+    F0, H0 = _parse_initial(initial, ids)
+    return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, F0, H0)
+
+
+# -- 2. initialize -----------------------------------------------------------------------------------
+
+def _initial_F(x1, x2, labels, ids, Hs, fallback_only=False):
+    """The 8-point F on all points when at least 8 lie on no plane; otherwise the best, by the Sampson
+    cost (14) on all points, of the 8-point F and the plane-plus-parallax F of each plane."""
+    cands = []
+    if len(x1) >= 8 and not fallback_only:
+        cands.append(eight_point(x1, x2))
+        if np.sum(labels < 0) >= 8:
+            return cands[0]
+    for pid, H in zip(ids, Hs):
+        other = labels != pid
+        if other.sum() >= 2:
+            F = plane_parallax_F(H, x1[other], x2[other])
+            if F is not None:
+                cands.append(F)
+    if not cands:
+        raise DegenerateError("no epipole can be found: fewer than 8 points and no plane with 2 points off it")
+    costs = [float(np.sum(sampson_F(F, x1, x2))) for F in cands]
+    return cands[int(np.argmin(costs))]
+
+
+def _linear_estimates(c: _Inputs):
+    """(F, [H_k]) in pixels: the warm start where given, else the normalized DLT per plane and the
+    8-point F (independent models: on all points; joint: see :func:`_initial_F`)."""
+    x1, x2, labels, ids = c.x1, c.x2, c.labels, c.ids
+    Hs = [c.H0[pid] if pid in c.H0 else dlt_homography(x1[labels == pid], x2[labels == pid]) for pid in ids]
+    if c.F0 is not None:
+        return (normalize_matrix(c.F0) if c.model is None else c.F0), Hs
+    if c.model is None:  # NORM: the 8-point F where it can be had
+        return (eight_point(x1, x2) if len(x1) >= 8 else _initial_F(x1, x2, labels, ids, Hs, True)), Hs
+    if c.model.independent and len(x1) >= 8:
+        return eight_point(x1, x2), Hs
+    return _initial_F(x1, x2, labels, ids, Hs), Hs
+
+
+def _initialize(c: _Inputs, F0, Hs) -> tuple[PairProblem, dict]:
+    """The problem in the common-scale normalized frame and the model's initial parameters."""
+    frame = Frame.common_scale(c.x1, c.x2)
+    x1n, x2n = frame.points(c.x1, c.x2)
+    model, params = c.model.initialize(Keys(), frame.F_to_frame(F0), [frame.H_to_frame(H) for H in Hs])
+    sigma_used = 1.0 if c.sigma == "estimate" else c.sigma
+    data = PairData(x1=x1n, x2=x2n, labels=c.labels, plane_ids=c.ids, frame=frame)
+    return PairProblem(data, model, ResidualNoise(sigma_used * frame.s), params, c.priors), params
+
+
+# -- 3. refine ---------------------------------------------------------------------------------------
+
+@dataclass
+class _Refined:
+    problem: PairProblem  # the last problem solved (its model, noise and weights)
+    out: SolveOutput
+    iterations: int
+    history: list  # GTSAM errors of every run, initial first
+    sigma: float  # pixels
+
+
+def _weights(problem: PairProblem, values, robust: RobustLoss) -> dict:
+    """Per residual group, the square roots of the IRLS weights of its points at ``values``."""
+    s = problem.frame.s
+    return {key: np.sqrt(robust.weight(d / s)) for key, d in problem.distances(problem.read(values)).items()}
+
+
+def _solve_with_restarts(problem: PairProblem, values0, options) -> tuple[PairProblem, SolveOutput, int, list]:
+    out = solve(problem.graph(), values0, options)
+    iterations, history = out.iterations, list(out.history)
+    for _ in range(_MAX_RESTARTS):
+        if out.iterations <= _RESTART_AFTER:
+            break
+        # A slow solve crawls along a curved valley (seen with the epipole near infinity, where LM's
+        # damping stays high): the parameters are derived afresh from the current F and H (Algorithm 1:
+        # the same F and H, a new zero row j, the gauge anchored here) and LM starts again; the restart
+        # is kept when it lowers the cost.
+        Fc, Hc = problem.FH(problem.read(out.values))
+        model_c, params_c = type(problem.model).initialize(problem.keys, Fc, Hc)
+        cand = problem.replace(model=model_c, gauge=params_c)  # the same data and residual terms
+        out_c = solve(cand.graph(), cand.values(params_c), options)
+        iterations += out_c.iterations
+        better = out_c.history[-1] < out.history[-1] * (1.0 - 1e-12)
+        if better or (out_c.status == Status.CONVERGED and out_c.history[-1] <= out.history[-1] * (1.0 + 1e-12)):
+            problem, out = cand, out_c  # lower, or as low and converged (the earlier run hit the limit)
+            history += out_c.history[1:]
+        if not better:
+            break
+    return problem, out, iterations, history
+
+
+def _irls(problem: PairProblem, out: SolveOutput, robust: RobustLoss, options) -> tuple[PairProblem, SolveOutput, int]:
+    """Iteratively reweighted solves until the per-point weights settle."""
+    its = 0
+    for _ in range(robust.max_rounds):
+        w = _weights(problem, out.values, robust)
+        old = problem.noise.weights
+        change = max((np.abs(w[k] - old[k]).max() if k in old else np.inf) for k in w)
+        problem = problem.replace(noise=problem.noise.reweighted(w))
+        if change < robust.tolerance:
+            break
+        out = solve(problem.graph(), out.values, options)
+        its += out.iterations
+    return problem, out, its
+
+
+def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
+    values0 = problem.values(params0)
+    if c.robust is not None:  # the first solve is already weighted, at the initial values
+        problem = problem.replace(noise=problem.noise.reweighted(_weights(problem, values0, c.robust)))
+    problem, out, iterations, history = _solve_with_restarts(problem, values0, c.options)
+    if c.robust is not None:
+        problem, out, its = _irls(problem, out, c.robust, c.options)
+        iterations += its
+    sigma = c.sigma
+    if sigma == "estimate":
+        s = problem.frame.s
+        sigma_n, groups = problem.model.sigma_estimate(problem.distances(problem.read(out.values)), c.ids)
+        sigma = sigma_n / s
+        problem = problem.replace(noise=problem.noise.scaled(sigma * s, groups))
+        if c.priors:  # the balance of data and priors depends on sigma: solve again from here
+            out = solve(problem.graph(), out.values, c.options)
+            iterations += out.iterations
+    return _Refined(problem, out, iterations, history, sigma)
+
+
+# -- 4. result ---------------------------------------------------------------------------------------
+
+def _result(c: _Inputs, params0: dict, ref: _Refined) -> TwoViewResult:
+    problem, out = ref.problem, ref.out
+    frame, s = problem.frame, problem.frame.s
+    final = problem.read(out.values)
+    sigma_used = 1.0 if c.sigma == "estimate" else c.sigma
+    prior_cost = 0.0
+    if c.priors:
+        prior_cost = 2.0 * (problem.graph().error(out.values) - problem.graph(with_priors=False).error(out.values)) \
+            * (problem.noise.sigma / s) ** 2
+    Fn, Hn = problem.FH(final)
+    F, Hs = frame.F_to_pixels(Fn), [frame.H_to_pixels(H) for H in Hn]
+    if not problem.model.independent and not c.priors and c.robust is None:
+        # a joint model's objective is (16): the solver's first error is it at the initial values
+        # (the gauge row is zero there)
+        initial_cost = 2.0 * ref.history[0] * sigma_used**2
+    else:
+        initial_cost = float(np.sum((problem.point_distances(params0) / s) ** 2))
+    residuals = problem.point_distances(final) / s
+    final_cost = float(np.sum(residuals**2))
+    robust_cost = float(np.sum(c.robust.rho(residuals))) if c.robust is not None else 0.0
+    e2 = frame.e2_to_pixels(problem.model.epipole(final))  # F^T e2 = 0 exactly
+    problem.data.release()  # the result keeps the points, not the residual terms' caches
+    return TwoViewResult(
+        F=F, H=dict(zip(c.ids, Hs)), e2=e2, labels=c.labels, inliers=np.ones(len(c.x1), bool), residuals=residuals,
+        status=out.status, iterations=ref.iterations, initial_cost=initial_cost, final_cost=final_cost,
+        cost_history=[2.0 * e * sigma_used**2 for e in ref.history], method=problem.model.method,
+        parameterization=problem.model.parameterization, sigma=ref.sigma, prior_cost=prior_cost,
+        robust_cost=robust_cost, _state=Solution(problem, final))
+
+
+def _linear_result(c: _Inputs, F, Hs) -> TwoViewResult:
+    residuals, cost = cost_terms(F, Hs, c.ids, c.x1, c.x2, c.labels)
+    return TwoViewResult(
+        F=F, H=dict(zip(c.ids, Hs)), e2=normalize_vector(left_null_vector(F)), labels=c.labels,
+        inliers=np.ones(len(c.x1), bool), residuals=residuals, status=Status.LINEAR, iterations=0,
+        initial_cost=cost, final_cost=cost, cost_history=[cost], method="linear", parameterization="reduced",
+        sigma=1.0 if c.sigma == "estimate" else c.sigma, _state=None)
+
+
+def estimate_labelled(x1, x2, labels, *, method: str, sigma, parameterization: str, initial=None,
+                      options: SolverOptions, priors=None, robust=None) -> TwoViewResult:
+    """``fhgraph.estimate`` with labels given, for checked (N, 2) pixel points, a valid method,
+    parameterization and sigma (pixels or "estimate") and solver options (see :func:`fhgraph.estimate`)."""
+    c = _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust)
+    F0, Hs = _linear_estimates(c)
+    if c.model is None:
+        return _linear_result(c, F0, Hs)
+    problem, params0 = _initialize(c, F0, Hs)
+    return _result(c, params0, _refine(problem, params0, c))
+
+
+def estimate_homography(x1, x2, *, method: str = "lm", sigma=1.0, initial=None, options=None) -> HomographyResult:
+    """Estimate one homography x2 ~ H x1 from (N, 2) pixel matches, N >= 4.
+
+    ``method="lm"``: normalized DLT, then Sampson LM (15) in a common-scale normalized frame;
+    ``method="linear"``: the normalized DLT alone. ``initial``: optional (3, 3) warm start.
+    """
+    x1, x2 = chk.check_pair(x1, x2)
+    method = chk.check_choice(method, "method", ("lm", "linear"))
+    sigma = chk.check_sigma(sigma)
+    opts = as_options(options)
+    if len(x1) < 4:
+        raise ValueError(f"x1, x2: a homography needs at least 4 point matches, got {len(x1)}")
+    for x, name in ((x1, "view 1"), (x2, "view 2")):
+        if is_collinear(x):
+            raise DegenerateError(f"the points are collinear in {name}: the homography is not determined")
+    if design_rank(x1, x2, 2) < 8:
+        raise DegenerateError(f"the {len(x1)} matches do not determine a homography (fewer than 4 in general "
+                              "position, e.g. all but one collinear, or repeated points)")
+    H0 = normalize_matrix(chk.check_matrix3(initial, "initial")) if initial is not None else dlt_homography(x1, x2)
+    if method == "linear":
+        res = np.sqrt(sampson_H(H0, x1, x2))
+        cost = float(np.sum(res**2))
+        return HomographyResult(H=H0, residuals=res, status=Status.LINEAR, iterations=0, initial_cost=cost,
+                                final_cost=cost, cost_history=[cost], method="linear", sigma=sigma)
+    frame = Frame.common_scale(x1, x2)
+    x1n, x2n = frame.points(x1, x2)
+    model, params = SingleHomography.initialize(Keys(), None, [frame.H_to_frame(H0)])
+    data = PairData(x1=x1n, x2=x2n, labels=np.zeros(len(x1), int), plane_ids=[0], frame=frame)
+    problem = PairProblem(data, model, ResidualNoise(sigma * frame.s), params)
+    out = solve(problem.graph(), problem.values(params), opts)
+    final = problem.read(out.values)
+    H = frame.H_to_pixels(problem.FH(final)[1][0])
+    res = np.sqrt(sampson_H(H, x1, x2))
+    c0 = float(np.sum(sampson_H(H0, x1, x2)))
+    data.release()  # the result keeps the points, not the residual terms' caches
+    return HomographyResult(H=H, residuals=res, status=out.status, iterations=out.iterations, initial_cost=c0,
+                            final_cost=float(np.sum(res**2)), cost_history=[2 * e * sigma**2 for e in out.history],
+                            method="lm", sigma=sigma, _state=Solution(problem, final))
