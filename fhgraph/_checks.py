@@ -7,7 +7,7 @@ import numbers
 import numpy as np
 
 __all__ = ["as_rng", "check_points", "check_pair", "check_labels", "check_sigma", "check_choice", "check_int",
-           "check_matrix3"]
+           "check_matrix3", "check_probability"]
 
 
 def as_rng(rng) -> np.random.Generator:
@@ -106,6 +106,16 @@ def check_int(value, name: str, minimum: int) -> int:
     if value < minimum:
         raise ValueError(f"{name}: expected an int >= {minimum}, got {value}")
     return int(value)
+
+
+def check_probability(p, name: str) -> float:
+    """A probability strictly between 0 and 1 (a level or a confidence), as a float."""
+    if isinstance(p, bool) or not isinstance(p, numbers.Real):
+        raise TypeError(f"{name}: expected a probability strictly between 0 and 1, got {type(p).__name__}")
+    p = float(p)
+    if not 0.0 < p < 1.0:
+        raise ValueError(f"{name}: expected a probability strictly between 0 and 1, got {p!r}")
+    return p
 
 
 def check_choice(value, name: str, choices: tuple[str, ...]) -> str:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["EpipolarTerm", "HomographyTerm", "HomographyTerms", "plane_groups", "epipolar_residuals",
-           "homography_residuals", "sampson_F", "sampson_H"]
+           "homography_residuals", "sampson_F", "sampson_H", "sampson_H_batch"]
 
 
 # Below this many points a term stores, for each of the 9 entries of vec(M), the quantities that are
@@ -331,3 +331,20 @@ def sampson_F(F: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
 def sampson_H(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """Sampson error (15) per point, (N,), in squared units of the points' frame."""
     return (homography_residuals(H, x1, x2) ** 2).sum(axis=1)
+
+
+def sampson_H_batch(Hs: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """Sampson errors (15) (K, N) of K homographies Hs (K, 3, 3) at the same N points x1, x2 (N, 2).
+
+    Row k equals ``sampson_H(Hs[k], x1, x2)`` (the same Schur-complement formula, evaluated for all K
+    at once); NaN or a tiny negative value where H is degenerate at a point (J J^T singular).
+    """
+    lin = HomographyTerm(x1, x2, precompute=False)._res_direct(np.asarray(Hs, dtype=float))
+    e1, e2, p1, p2, q1, q2, h3 = np.moveaxis(lin, -2, 0)
+    a = p1 * p1 + p2 * p2 + h3 * h3
+    b = p1 * q1 + p2 * q2
+    c = q1 * q1 + q2 * q2 + h3 * h3
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ba = b / a
+        w = e2 - ba * e1
+        return e1 * e1 / a + w * w / (c - b * ba)
