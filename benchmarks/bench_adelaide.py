@@ -52,8 +52,8 @@ belong to one static scene, so one F relates them).
 
    * ``ours_robust``: the F ``detect_planes`` estimates internally (``cv2.USAC_ACCURATE`` with that
      bound, then Sampson LM refinement on its inliers, ``PlaneDetectionOptions.F_refinement_rounds``
-     rounds with recounts); fhgraph exposes it only through the private ``fhgraph.planes._robust_F``,
-     which ``detect_planes`` calls with exactly these arguments;
+     rounds with recounts): ``fhgraph.detection.robust_F`` with ``fhgraph.front_end.refine_F``, as
+     ``detect_planes`` calls it;
    * ``ours_joint``: ``fhgraph.estimate(x1[m], x2[m], labels[m], method="joint", sigma=--sigma)``, the
      joint F + H_k estimate on the detected structure: m = points on a detected plane (headline
      labels of the same run) plus the inliers of ``ours_robust`` on no plane (label -1, epipolar term);
@@ -107,7 +107,9 @@ if str(REPO) not in sys.path:
 
 import fhgraph  # noqa: E402
 from fhgraph.geometry import sampson_F, sampson_H  # noqa: E402
-from fhgraph.planes import PlaneDetectionOptions, inlier_thresholds  # noqa: E402
+from fhgraph import detection  # noqa: E402
+from fhgraph.detection import PlaneDetectionOptions, inlier_thresholds  # noqa: E402
+from fhgraph.front_end import refine_F  # noqa: E402
 
 DATA = REPO / "benchmarks" / "data" / "adelaidermf"
 
@@ -188,13 +190,11 @@ def misclassification(found: np.ndarray, true: np.ndarray) -> float:
 def robust_F(x1, x2, sigma: float, options: PlaneDetectionOptions | None = None):
     """The F that ``detect_planes(x1, x2, sigma=sigma, options=options)`` estimates internally, or None.
 
-    fhgraph has no public accessor for it; this calls the private function that detect_planes calls,
-    with the same arguments (inlier bound t_F = sigma^2 chi2_1(0.99), confidence 0.999).
+    This calls the function that detect_planes calls, with the same arguments (inlier bound
+    t_F = sigma^2 chi2_1(0.99), confidence 0.999, F refined by ``fhgraph.front_end.refine_F``).
     """
-    from fhgraph.planes import _robust_F
-
     t_F, _ = inlier_thresholds(sigma, 0.99)
-    return _robust_F(x1, x2, t_F, CONFIDENCE, options or PlaneDetectionOptions())
+    return detection.robust_F(x1, x2, t_F, CONFIDENCE, options or PlaneDetectionOptions(), refine_F)
 
 
 def auto_sigma(x1, x2, factor: float) -> float:

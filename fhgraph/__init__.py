@@ -11,10 +11,12 @@ from .batch import estimate_many
 from ._homography import HomographyResult, estimate_homography
 from ._solve import Status
 from .options import SolverOptions
-from .planes import PlaneDetectionOptions, detect_planes, verify_labels
+from .detection import PlaneDetectionOptions
+from .front_end import detect_planes
 from .priors import EpipolePrior, HomographyPrior
 from .result import TwoViewResult
 from .robust import RobustLoss
+from .verify import verify_labels
 from .viewgraph import ViewGraph, ViewGraphResult
 
 __version__ = "0.1.0"

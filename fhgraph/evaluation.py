@@ -28,9 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._estimate import estimate
+from .front_end import detect_planes, robust_sigma
 from ._progress import draw
 from .geometry import fundamental_from_cameras, left_null_vector, project
 from .metrics import epipolar_error, transfer_error, zhang_distance
+from .verify import verify_labels
 
 __all__ = ["EvaluationOptions", "evaluate_sequence", "format_tables", "PAPER", "METHODS"]
 
@@ -60,7 +62,7 @@ class EvaluationOptions:
     plane_threshold: 3D RANSAC distance in world units (None: :func:`default_plane_threshold`).
     samples: Zhang distance samples each way. seed: seeds the plane RANSAC and the Zhang sampling.
     detect_sigma: planes="2d" only: the noise level of the detection and the verification, pixels,
-    or "estimate" (per pair, from its matches: :func:`fhgraph._auto.robust_sigma`); None: sigma.
+    or "estimate" (per pair, from its matches: :func:`fhgraph.front_end.robust_sigma`); None: sigma.
     """
 
     sigma: float = 0.5
@@ -120,16 +122,12 @@ def add_method(rec: dict, seq, name: str, F, H: dict, labels, opts, image_size) 
 
 def evaluate_pair(seq, i: int, j: int, labels_global, planes: str, opts: EvaluationOptions, image_size) -> dict:
     """One pair's record (the JSON layout of :func:`evaluate_sequence`)."""
-    from .planes import detect_planes, verify_labels
-
     x1, x2, rows = seq.pair(i, j)
     s_det = opts.sigma
     if planes == "3d":
         given = labels_global[rows].copy()
     else:
         if opts.detect_sigma == "estimate":
-            from ._auto import robust_sigma
-
             s_det = robust_sigma(x1, x2)
         elif opts.detect_sigma is not None:
             s_det = float(opts.detect_sigma)

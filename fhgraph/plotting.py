@@ -23,11 +23,11 @@ Covariances are first order (the Cramer-Rao / KCR bound of the Sampson model at 
 from __future__ import annotations
 
 import math
-from statistics import NormalDist
 
 import numpy as np
 
-from ._checks import as_rng, check_pair, check_points
+from ._checks import as_rng, check_pair, check_points, check_probability
+from .detection.thresholds import chi2_quantile
 
 __all__ = ["chi2_quantile", "confidence_ellipse", "line_covariance", "line_offset_std", "epipolar_band",
            "plot_epipole_uncertainty"]
@@ -45,26 +45,6 @@ GID_EPIPOLE = "fhgraph-epipole"
 GID_ELLIPSE = "fhgraph-epipole-ellipse"
 GID_ANNOTATION = "fhgraph-epipole-annotation"
 GID_IMAGE = "fhgraph-image-window"
-
-
-def _check_level(level) -> float:
-    if isinstance(level, bool) or not isinstance(level, (int, float, np.integer, np.floating)) \
-            or not (0.0 < float(level) < 1.0):
-        raise ValueError(f"level: expected a probability strictly between 0 and 1, got {level!r}")
-    return float(level)
-
-
-def chi2_quantile(level: float, dof: int) -> float:
-    """Quantile of the chi-square distribution with ``dof`` in {1, 2} degrees of freedom at ``level``.
-
-    dof 1: (Phi^-1((1 + level) / 2))^2; dof 2: -2 ln(1 - level) (closed forms, no scipy needed).
-    """
-    level = _check_level(level)
-    if dof == 1:
-        return NormalDist().inv_cdf(0.5 + 0.5 * level) ** 2
-    if dof == 2:
-        return -2.0 * math.log1p(-level)
-    raise ValueError(f"dof: expected 1 or 2, got {dof!r}")
 
 
 def _check_cov2(cov, name: str) -> np.ndarray:
@@ -277,7 +257,7 @@ def plot_epipole_uncertainty(result, x1, x2, *, ax=None, level: float = 0.95, n_
         Every data artist (not the legend) has a gid, one of the ``GID_*`` constants of this module.
     """
     x1, x2 = check_pair(x1, x2)
-    level = _check_level(level)
+    level = check_probability(level, "level")
     if isinstance(n_lines, bool) or not isinstance(n_lines, (int, np.integer)) or n_lines < 0:
         raise ValueError(f"n_lines: expected a non-negative integer, got {n_lines!r}")
     origin = np.asarray(image_origin, dtype=float)

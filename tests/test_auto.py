@@ -86,7 +86,7 @@ def test_labels_none_on_a_scene_without_planes():
 def test_robust_sigma_measures_the_noise_of_contaminated_matches(sigma):
     """sigma='estimate' with labels=None: the noise level of matches with 25% wrong ones, from the
     matches alone, within 25% of the truth (3 planes and points off them, every seed)."""
-    from fhgraph._auto import robust_sigma
+    from fhgraph.front_end import robust_sigma
 
     for seed in range(3):
         sc = simulate(3, sigma=sigma, points_per_plane=60, off_plane_points=60, rng=100 + seed)
@@ -122,7 +122,7 @@ def test_estimated_sigma_needs_enough_matches_and_an_epipolar_geometry():
     with pytest.raises(fhgraph.DegenerateError, match="7 matches; sigma='estimate' needs at least 8"):
         fhgraph.estimate(x1, x2, None, sigma="estimate")
     sc = simulate(1, sigma=0.5, points_per_plane=40, off_plane_points=0, rng=3)  # one plane: no epipole
-    from fhgraph._auto import robust_sigma
+    from fhgraph.front_end import robust_sigma
 
     # from the plane's homography: a robust F fitted to a planar scene would give about 0.28 px
     assert robust_sigma(sc.x1, sc.x2) == pytest.approx(0.5, rel=0.2)

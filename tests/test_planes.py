@@ -7,15 +7,10 @@ from scipy.stats import chi2
 
 from fhgraph.geometry import left_null_vector, sampson_F, sampson_H, skew, to_homogeneous
 from fhgraph.metrics import compatibility, transfer_error
-from fhgraph.planes import (
-    PlaneDetectionOptions,
-    _compatible_batch,
-    _sampson_H_batch,
-    compatible_homography,
-    detect_planes,
-    inlier_thresholds,
-    verify_labels,
-)
+from fhgraph import detect_planes, verify_labels
+from fhgraph.detection import PlaneDetectionOptions, compatible_homography, inlier_thresholds
+from fhgraph.detection.compatible import compatible_batch
+from fhgraph.detection.support import hypothesis_errors
 from fhgraph.simulate import simulate
 
 
@@ -87,13 +82,13 @@ def test_compatible_homography_of_points_off_the_plane_is_another_plane():
 def test_batched_internals_agree_with_the_geometry_module():
     sc = simulate(2, sigma=1.0, rng=5)
     Hs = np.stack([sc.H[0], sc.H[1], np.eye(3)])
-    E = _sampson_H_batch(Hs, to_homogeneous(sc.x1), sc.x2)
+    E = hypothesis_errors(Hs, to_homogeneous(sc.x1), sc.x2)
     for H, e in zip(Hs, E):
         np.testing.assert_allclose(e, sampson_H(H, sc.x1, sc.x2), rtol=1e-9, atol=1e-12)
     s0 = simulate(2, sigma=0.0, rng=5)
     e2 = left_null_vector(s0.F)
     triples = np.array([[0, 1, 2], [3, 7, 11], [20, 25, 30]])
-    Hb, ok = _compatible_batch(skew(e2) @ s0.F, e2, to_homogeneous(s0.x1)[triples], to_homogeneous(s0.x2)[triples])
+    Hb, ok = compatible_batch(skew(e2) @ s0.F, e2, to_homogeneous(s0.x1)[triples], to_homogeneous(s0.x2)[triples])
     assert ok.all()
     for H, t in zip(Hb, triples):
         Href = compatible_homography(s0.F, s0.x1[t], s0.x2[t])

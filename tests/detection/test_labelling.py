@@ -1,11 +1,11 @@
-"""The energy labelling of fhgraph._labelling: exact alpha-expansion moves, descent, the graph."""
+"""The energy labelling of fhgraph.detection.labelling: exact alpha-expansion moves, descent, the graph."""
 
 import itertools
 
 import numpy as np
 import pytest
 
-from fhgraph import _labelling as lab
+from fhgraph.detection import labelling as lab
 
 
 def random_problem(rng, n=9, labels=3, p_edge=0.4):

@@ -1,0 +1,298 @@
+"""Multi-plane labelling by energy minimization (PEARL, Isack and Boykov, IJCV 2012).
+
+The matches are labelled with one of K candidate homographies or with "no plane" by minimizing
+
+    E(L) = sum_i D_i(L_i) + sum_(i,j) w_ij [L_i != L_j] + beta * (number of planes used)
+
+* data: D_i(k) = S_H,k(i) / sigma^2 for a plane (the Sampson error (15) in units of the noise) when
+  that passes the plane's inlier test (below chi2_2(level)), else a cap (5 chi2_2(level)); the
+  constant D_i(none) = chi2_2(level) for "no plane"; the cap for every plane at a match that failed
+  the epipolar test (it stays off every plane);
+* smoothness (Potts): neighbours in the 4-dimensional space of matches (x1, x2) prefer one label;
+  w_ij = lambda exp(-d_ij^2 / rho^2), d_ij their distance, rho the median distance of a match to its
+  k-th neighbour. Wrong matches are far from every other match in that space (their x2 is unrelated
+  to their x1), so they hardly couple;
+* label cost: each plane used costs beta, so a plane must explain enough matches to exist.
+
+The minimization alternates alpha-expansion moves (Boykov, Veksler and Zabih 2001; each move is a
+minimum cut, computed by ``scipy.sparse.csgraph.maximum_flow``), a greedy removal of planes whose
+label cost is not paid back, and a refit of every used plane's homography to its matches; it stops
+when the energy no longer decreases. The candidates are the planes of the sequential search plus
+homographies compatible with F through 3 matches drawn from small neighbourhoods (nearby matches
+tend to lie on one plane), so planes that the sequential search merged can be separated.
+
+:func:`energy_labels` is step 4 of :func:`fhgraph.detection.detect_planes` (from the planes of the
+sequential search, with local candidates and refits); :func:`energy_assignment` relabels matches for
+fixed F and homographies (``fhgraph.estimate(labels=None)`` after the joint refinement).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import _checks as chk
+from ..geometry import sampson_F, sampson_H
+from ..options import as_options
+from .compatible import compatible_batch, compatible_fit, dlt4_batch
+from .options import PlaneDetectionOptions
+from .support import hypothesis_errors, spread
+from .thresholds import inlier_thresholds
+
+__all__ = ["neighbour_graph", "alpha_expansion", "energy", "minimize", "energy_labels", "energy_assignment"]
+
+
+_MAX_CAPACITY = 2**30  # scipy's maximum_flow takes int32 capacities; the total flow must fit too
+
+
+def neighbour_graph(Z: np.ndarray, k: int, smoothness: float):
+    """Edges (i, j, w) of the symmetric k-nearest-neighbour graph of the rows of Z (n, d), i < j."""
+    from scipy.spatial import cKDTree
+
+    n = len(Z)
+    k = min(int(k), n - 1)
+    if k < 1 or smoothness == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    dist, nb = cKDTree(Z).query(Z, k + 1)  # the first neighbour is the point itself
+    dist, nb = dist[:, 1:], nb[:, 1:]
+    rho = float(np.median(dist[:, -1]))
+    i = np.repeat(np.arange(n), k)
+    j = nb.ravel()
+    a, b = np.minimum(i, j), np.maximum(i, j)
+    key = np.unique(a * n + b)
+    a, b = key // n, key % n
+    d2 = np.sum((Z[a] - Z[b]) ** 2, axis=1)
+    w = smoothness * np.exp(-d2 / rho**2) if rho > 0 else np.full(len(a), float(smoothness))
+    return a, b, w
+
+
+def energy(labels, D, ei, ej, w, label_cost: float, free: int) -> float:
+    """E(L) above; ``free`` is the label ("no plane") that costs no label cost."""
+    data = float(D[labels, np.arange(D.shape[1])].sum())
+    smooth = float(np.sum(w[labels[ei] != labels[ej]]))
+    used = np.unique(labels)
+    return data + smooth + label_cost * int(np.sum(used != free))
+
+
+def alpha_expansion(labels, alpha: int, D, ei, ej, w) -> np.ndarray:
+    """The labelling within one alpha-expansion of ``labels`` of least data + smoothness energy.
+
+    Binary variable x_i = 1: i takes alpha, 0: it keeps its label. For Potts terms the move energy is
+    submodular and is minimized exactly by a minimum s-t cut (Kolmogorov and Zabih 2004): node i on
+    the source side <=> x_i = 0.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order, maximum_flow
+
+    n = len(labels)
+    idx = np.arange(n)
+    lp, lq = labels[ei], labels[ej]
+    V00 = w * (lp != lq)
+    V01 = w * (lp != alpha)
+    V10 = w * (lq != alpha)
+    # E = const + sum_i a_i x_i + sum_(i,j) (V01 + V10 - V00) (1 - x_i) x_j, with V11 = 0
+    a = D[alpha] - D[labels, idx]
+    np.add.at(a, ei, V10 - V00)
+    np.add.at(a, ej, -V10)
+    pair = V01 + V10 - V00
+    s, t = n, n + 1
+    pos = a > 0
+    rows = np.concatenate([np.full(int(pos.sum()), s), idx[~pos], ei])
+    cols = np.concatenate([idx[pos], np.full(int((~pos).sum()), t), ej])
+    caps = np.concatenate([a[pos], -a[~pos], pair])
+    total = float(caps.sum())
+    scale = min(1e4, _MAX_CAPACITY / total) if total > 0 else 1.0
+    cap = np.round(caps * scale).astype(np.int64)
+    keep = cap > 0
+    G = csr_matrix((cap[keep].astype(np.int32), (rows[keep], cols[keep])), shape=(n + 2, n + 2))
+    G.sum_duplicates()
+    flow = maximum_flow(G, s, t, method="dinic").flow
+    residual = (G - flow).tocsr()
+    residual.data[residual.data < 0] = 0
+    residual.eliminate_zeros()
+    source_side = breadth_first_order(residual, s, directed=True, return_predecessors=False)
+    take = np.ones(n + 2, bool)
+    take[source_side] = False
+    out = labels.copy()
+    out[take[:n]] = alpha
+    return out
+
+
+def minimize(data, fit, hypotheses: list, init: np.ndarray, ei, ej, w, label_cost: float, gen,
+             max_rounds: int = 10):
+    """PEARL: labels (n,) (-1 = no plane, else the index of a hypothesis) and the refitted hypotheses.
+
+    ``data(Hs)`` gives the (len(Hs) + 1, n) data costs with the last row for "no plane";
+    ``fit(mask)`` refits a homography to the matches of a mask (or None); ``init`` are starting labels.
+    """
+    Hs = list(hypotheses)
+    K = len(Hs)
+    free = K
+    D = data(Hs)
+    labels = np.where(init < 0, free, init).astype(np.int64)
+    en = energy(labels, D, ei, ej, w, label_cost, free)
+    for _ in range(max_rounds):
+        start = en
+        for alpha in gen.permutation(K + 1):
+            new = alpha_expansion(labels, int(alpha), D, ei, ej, w)
+            e_new = energy(new, D, ei, ej, w, label_cost, free)
+            if e_new < en - 1e-9 * max(abs(en), 1.0):  # label costs: an expansion must pay for a new plane
+                labels, en = new, e_new
+        for k in np.unique(labels):  # drop planes whose label cost is not paid back
+            if k == free:
+                continue
+            m = labels == k
+            Dk = D[:, m].copy()
+            Dk[k] = np.inf
+            new = labels.copy()
+            new[m] = np.argmin(Dk, axis=0)
+            e_new = energy(new, D, ei, ej, w, label_cost, free)
+            if e_new < en:
+                labels, en = new, e_new
+        refits = list(Hs)
+        for k in np.unique(labels):
+            if k != free:
+                H = fit(labels == k)
+                if H is not None:
+                    refits[k] = H
+        D_new = data(refits)
+        e_new = energy(labels, D_new, ei, ej, w, label_cost, free)
+        if e_new < en:  # least-squares refits need not lower the truncated costs: kept only when they do
+            Hs, D, en = refits, D_new, e_new
+        if en >= start - 1e-9 * max(abs(start), 1.0):
+            break
+    return np.where(labels == free, -1, labels), Hs
+
+
+
+def _energy_data(S: np.ndarray, F_ok: np.ndarray, chi2_2: float) -> np.ndarray:
+    """Data costs (K + 1, n) of the energy labelling from S_H / sigma^2 (K, n): a plane only for the
+    matches that pass its inlier test and the epipolar test (else 5 chi2_2), chi2_2 for "no plane"."""
+    D = np.where((S >= chi2_2) | ~F_ok, 5.0 * chi2_2, S)
+    return np.vstack([D, np.full((1, S.shape[1]), chi2_2)])
+
+
+#: most local candidates kept for the energy labelling (the best by inlier count, distinct inlier sets)
+_MAX_LOCAL = 60
+
+
+def _local_hypotheses(X1, x2n, F_ok, A, e2, Z, gen, m: int, k: int) -> np.ndarray:
+    """Up to m homographies (K, 3, 3): each through a random epipolar inlier and 2 of its k nearest
+    epipolar inliers in (x1, x2), compatible with F when A, e2 are given (else 4-point DLT)."""
+    from scipy.spatial import cKDTree
+
+    idx = np.flatnonzero(F_ok)
+    s = 3 if A is not None else 4
+    k = min(k, len(idx) - 1)
+    if m == 0 or k < s - 1:
+        return np.zeros((0, 3, 3))
+    _, nb = cKDTree(Z[idx]).query(Z[idx], k + 1)
+    seeds = gen.integers(0, len(idx), m)
+    pick = np.argsort(gen.random((m, k)), axis=1)[:, :s - 1] + 1  # column 0 is the seed itself
+    samples = idx[np.column_stack([seeds, nb[seeds[:, None], pick]])]
+    X2 = np.column_stack([x2n, np.ones(len(x2n))])
+    H, ok = compatible_batch(A, e2, X1[samples], X2[samples]) if A is not None else \
+        dlt4_batch(X1[samples], X2[samples])
+    return H[ok]
+
+
+def energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_points, width, max_planes,
+                   opts, gen, search):
+    """Step 4 of :func:`fhgraph.detection.detect_planes` by energy minimization, from the labels ``found``.
+
+    All in the normalized frame of the caller. ``search(idx)`` gives the
+    :class:`fhgraph.detection.ransac.PlaneSearch` of a pool of matches, for the a-contrario test
+    (``log10_nfa``) that every plane of the result must pass (as in the sequential search: a plane
+    whose support could be a chance alignment of points off the planes is dissolved)."""
+    t = chi2_2 * sigma_n**2
+    Hs, init = [], np.full(len(X1), -1, dtype=np.int64)
+    for k in range(int(found.max()) + 1):
+        H = fit(found == k)
+        if H is not None:
+            init[found == k] = len(Hs)
+            Hs.append(H)
+    # local candidates: those with enough inliers and an inlier set unlike those of better ones, refitted
+    loc = _local_hypotheses(X1, x2n, F_ok, A, e2, Z, gen, opts.local_samples, opts.neighbours)
+    if len(loc):
+        inl = (hypothesis_errors(loc, X1, x2n) < t) & F_ok
+        count = inl.sum(axis=1)
+        kept: list[int] = []
+        for i in np.argsort(-count, kind="stable"):
+            if count[i] < min_points or len(kept) >= _MAX_LOCAL:
+                break
+            if any((inl[i] & inl[j]).sum() > 0.8 * (inl[i] | inl[j]).sum() for j in kept):
+                continue  # nearly the inlier set of a better candidate (Jaccard index)
+            kept.append(int(i))
+            H = fit(inl[i])
+            if H is not None:
+                Hs.append(H)
+    if not Hs:
+        return found
+
+    def data(H_list):
+        return _energy_data(hypothesis_errors(np.stack(H_list), X1, x2n) / sigma_n**2, F_ok, chi2_2)
+
+    ei, ej, w = neighbour_graph(Z, opts.neighbours, opts.smoothness)
+    labels, Hs = minimize(data, fit, Hs, init, ei, ej, w, opts.label_cost, gen)
+    # planes too small, lines of points, chance alignments and beyond max_planes (the smallest) join
+    # no plane
+    ids = [k for k in np.unique(labels[labels >= 0])
+           if (labels == k).sum() >= min_points
+           and min(spread(X1[labels == k, :2]), spread(x2n[labels == k])) > width]
+    ids.sort(key=lambda k: -int((labels == k).sum()))
+    if opts.max_nfa is not None:
+        # the homographies here are fitted to the very matches tested, which favours them: the bound
+        # is a hundred times stricter than that of the sequential search (measured on synthetic scenes
+        # with points off the planes: chance planes of 12 such points otherwise pass)
+        limit = math.log10(opts.max_nfa) - 2.0
+        kept = []
+        for k in ids:
+            idx = np.flatnonzero(F_ok & ((labels == k) | (labels < 0)))
+            pool = search(idx)
+            # tested with the homography compatible with F through the plane's matches (3 parameters;
+            # a DLT refit, 8 parameters, fits a handful of points off the planes too well to tell)
+            H = compatible_fit(A, e2, X1[labels == k], x2n[labels == k]) if A is not None else None
+            H = Hs[k] if H is None else H
+            inl = hypothesis_errors(H[None], pool.X1, pool.x2)[0] < pool.t
+            if pool.log10_nfa(H, inl) <= limit:
+                kept.append(k)
+            else:
+                labels[labels == k] = -1
+        ids = kept
+    if max_planes is not None:
+        ids = ids[:max_planes]
+    out = np.full(len(X1), -1, dtype=np.int64)
+    for n, k in enumerate(ids):
+        out[labels == k] = n
+    return out
+
+
+def energy_assignment(x1, x2, F, H: dict, labels, *, sigma=1.0, level=0.99, options=None, rng=None) -> np.ndarray:
+    """Labels of all matches for given F and plane homographies, by the energy of this module.
+
+    Used by ``fhgraph.estimate(labels=None)`` after the joint refinement: the homographies stay fixed
+    (no refits, no new candidates); each match takes a plane, or no plane (-1), minimizing the Sampson
+    data term, the smoothness between neighbouring matches and the cost per plane, from ``labels``.
+    Matches that fail the epipolar test (S_F >= sigma^2 chi2_1(level)) get -1. Planes left with fewer
+    than 4 matches get -1 too. Returns labels with the keys of ``H`` (and -1).
+    """
+    opts: PlaneDetectionOptions = as_options(options, PlaneDetectionOptions)
+    gen = chk.as_rng(rng)
+    t_F, t_H = inlier_thresholds(sigma, level)
+    ids = sorted(H)
+    F_ok = sampson_F(F, x1, x2) < t_F
+    chi2_2 = t_H / sigma**2
+    if not ids:
+        return np.full(len(x1), -1, dtype=np.int64)
+    D = _energy_data(np.stack([sampson_H(H[k], x1, x2) for k in ids]) / sigma**2, F_ok, chi2_2)
+    pos = {k: n for n, k in enumerate(ids)}
+    init = np.array([pos.get(int(v), -1) for v in labels], dtype=np.int64)
+    ei, ej, w = neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
+    lab, _ = minimize(lambda _: D, lambda m: None, [None] * len(ids), init, ei, ej, w, opts.label_cost,
+                                 gen)
+    out = np.where(lab < 0, -1, np.asarray(ids, dtype=np.int64)[np.maximum(lab, 0)])
+    for k in ids:
+        if 0 < (out == k).sum() < 4:
+            out[out == k] = -1
+    return out

@@ -1,0 +1,58 @@
+"""The robust initial F of plane detection: OpenCV's USAC, then rounds of refinement on its inliers.
+
+OpenCV is called here for the initial F and in :mod:`fhgraph.detection.scale` for the planar-scene
+check; the rest of the detection package is numpy and scipy. The Sampson refinement of F belongs to
+the refinement layer (GTSAM), which this package never imports: it is passed in as ``refine_F``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import normalize_matrix, sampson_F
+from .options import PlaneDetectionOptions
+
+__all__ = ["robust_F"]
+
+
+def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions, refine_F=None):
+    """F (3, 3) in pixels from OpenCV USAC plus Sampson refinement on its inliers, or None.
+
+    Args:
+        x1, x2: (N, 2) float pixel coordinates in views 1 and 2.
+        t_F: inlier bound on the Sampson error (14), pixels^2 (OpenCV gets sqrt(t_F) pixels).
+        confidence: OpenCV's RANSAC confidence, in (0, 1).
+        opts: ``F_method``, ``F_max_iterations`` and ``F_refinement_rounds`` are read.
+        refine_F: callable (x1, x2) -> F (3, 3) refining F on the given matches (raising ValueError
+            when it cannot); with it, up to ``opts.F_refinement_rounds`` rounds refit F on its inliers
+            and recount them, while the inlier set does not shrink. None: OpenCV's F is kept.
+
+    Returns:
+        F (3, 3), unit Frobenius norm, or None when OpenCV fails or fewer than 8 matches are inliers.
+    """
+    import cv2
+
+    method = cv2.USAC_MAGSAC if opts.F_method == "magsac" else cv2.USAC_ACCURATE
+    try:
+        F, _ = cv2.findFundamentalMat(x1.astype(np.float64), x2.astype(np.float64), method,
+                                      float(np.sqrt(t_F)), float(confidence), int(opts.F_max_iterations))
+    except cv2.error:
+        return None
+    if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
+        return None
+    F = normalize_matrix(F)
+    inl = sampson_F(F, x1, x2) < t_F
+    for _ in range(opts.F_refinement_rounds if refine_F is not None else 0):
+        if inl.sum() < 8:
+            break
+        try:
+            F_new = refine_F(x1[inl], x2[inl])
+        except ValueError:  # DegenerateError included: keep the current F
+            break
+        new = sampson_F(F_new, x1, x2) < t_F
+        if new.sum() < inl.sum():
+            break
+        F, stop, inl = F_new, np.array_equal(new, inl), new
+        if stop:
+            break
+    return F if inl.sum() >= 8 else None

@@ -1,0 +1,38 @@
+"""The robust front end with F refined by the refinement layer: what ``fhgraph.detect_planes`` is.
+
+:mod:`fhgraph.detection` never imports GTSAM; its robust F (OpenCV's USAC) is refined on its inliers
+only when a ``refine_F`` callable is passed. This module binds :func:`refine_F`, the Sampson LM of
+``fhgraph.estimate(..., method="separate")``, so that :func:`detect_planes` and :func:`robust_sigma`
+here refine F for ``PlaneDetectionOptions.F_refinement_rounds`` rounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import detection as det
+from ._estimate import estimate
+
+__all__ = ["detect_planes", "refine_F", "robust_sigma"]
+
+
+def refine_F(x1, x2) -> np.ndarray:
+    """F (3, 3) in pixels by Sampson LM on all the matches x1, x2 (N, 2) (``fhgraph.estimate`` with
+    ``method="separate"`` and no planes). Raises ValueError (DegenerateError included) when it cannot."""
+    return estimate(x1, x2, np.full(len(x1), -1), method="separate").F
+
+
+def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes: int | None = None,
+                  confidence: float = 0.999, level: float = 0.99, rng=None, options=None) -> np.ndarray:
+    """Find the scene planes seen by two views: one plane label per match.
+
+    :func:`fhgraph.detection.detect_planes` (see there for the steps, arguments and labels) with its
+    robust F refined by :func:`refine_F`.
+    """
+    return det.detect_planes(x1, x2, sigma=sigma, F=F, min_points=min_points, max_planes=max_planes,
+                             confidence=confidence, level=level, rng=rng, options=options, refine_F=refine_F)
+
+
+def robust_sigma(x1, x2, *, level: float = 0.99, detection=None) -> float:
+    """:func:`fhgraph.detection.robust_sigma` with its robust F refined by :func:`refine_F`."""
+    return det.robust_sigma(x1, x2, level=level, detection=detection, refine_F=refine_F)
