@@ -334,3 +334,14 @@ def test_verify_labels_bad_input():
         verify_labels(sc.x1, sc.x2, sc.labels, H={0: np.zeros((3, 3))})
     with pytest.raises(ValueError, match="level"):
         verify_labels(sc.x1, sc.x2, sc.labels, level=0.0)
+
+
+def test_old_import_path_gives_the_same_objects():
+    import fhgraph
+    from fhgraph import detection, planes
+
+    assert planes.detect_planes is fhgraph.detect_planes
+    assert planes.verify_labels is fhgraph.verify_labels
+    assert planes.PlaneDetectionOptions is detection.PlaneDetectionOptions
+    assert planes.compatible_homography is detection.compatible_homography
+    assert planes.inlier_thresholds is detection.inlier_thresholds

@@ -100,3 +100,16 @@ def test_different_scales_per_image_change_sampson_ratio(rng):
     Fn = np.linalg.inv(S2).T @ F @ np.linalg.inv(S1)
     ratio = sampson_F(Fn, 2 * x1, 5 * x2) / sampson_F(F, x1, x2)
     assert ratio.max() / ratio.min() > 1.5
+
+
+def test_sampson_H_batch_rows_are_sampson_H():
+    from fhgraph.geometry.sampson import sampson_H_batch
+
+    rng = np.random.default_rng(3)
+    x1 = rng.normal(size=(50, 2))
+    x2 = x1 + 0.1 * rng.normal(size=(50, 2))
+    Hs = np.eye(3) + 0.3 * rng.normal(size=(6, 3, 3))
+    E = sampson_H_batch(Hs, x1, x2)
+    assert E.shape == (6, 50)
+    for H, e in zip(Hs, E):
+        np.testing.assert_allclose(e, sampson_H(H, x1, x2), rtol=1e-12)
