@@ -19,7 +19,7 @@ _EXPORTS = {
     "EpipolePrior": ".priors",
     "HomographyPrior": ".priors",
     "HomographyResult": ".results",
-    "PlaneDetectionOptions": ".planes",
+    "PlaneDetectionOptions": ".detection",
     "RobustLoss": ".robust",
     "SolverOptions": ".options",
     "Status": ".results",
@@ -29,8 +29,8 @@ _EXPORTS = {
     "estimate": ".api",
     "estimate_homography": ".refine",
     "estimate_many": ".batch",
-    "detect_planes": ".planes",
-    "verify_labels": ".planes",
+    "detect_planes": ".front_end",
+    "verify_labels": ".verify",
 }
 _MODULES = ("datasets", "geometry", "metrics", "simulate")
 

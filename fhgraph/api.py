@@ -1,8 +1,8 @@
 """``fhgraph.estimate``: the public entry point, composing detection and refinement.
 
 With labels given it checks the arguments and hands them to :func:`fhgraph.refine.estimate_labelled`.
-With ``labels=None`` it composes the robust front end (:mod:`fhgraph.planes`: a robust F, plane
-detection, label verification) with the refinement, and re-assigns the matches by model selection;
+With ``labels=None`` it composes the robust front end (:mod:`fhgraph.detection`: a robust F and plane
+detection; :mod:`fhgraph.verify`: label verification) with the refinement, and re-assigns the matches by model selection;
 the detection never calls back into the refinement.
 
 Automatic estimation from raw matches, step by step:
@@ -40,18 +40,18 @@ from . import _checks as chk
 from .errors import DegenerateError
 from .geometry import sampson_F
 from .options import SolverOptions, as_options
-from .planes import (
+from .detection import (
     PlaneDetectionOptions,
     assignment_scores,
     detect_planes,
     energy_assignment,
     inlier_thresholds,
     robust_F,
-    robust_sigma,
-    verify_labels,
 )
+from .front_end import refine_F, robust_sigma
 from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_labelled
 from .results import TwoViewResult
+from .verify import verify_labels
 
 __all__ = ["estimate", "AUTO_LEVEL", "AUTO_MIN_POINTS"]
 
@@ -81,7 +81,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
             (7 + 3n) (joint); for "separate" each model gets its own, cost / (N - 7) for F (on all
             points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then the joint or F value.
             With labels=None, "estimate" measures the noise level before any threshold is set: the
-            robust scale of the Sampson distances to a robust F (:func:`fhgraph.planes.robust_sigma`),
+            robust scale of the Sampson distances to a robust F (:func:`fhgraph.detection.robust_sigma`),
             used for the detection and the estimate, and reported as ``result.sigma``. Detection
             thresholds scale with sigma: a sigma well above the corners' noise merges planes and
             bends F (Corridor, 55 pairs, mean Zhang distance to the calibrated F: 8.12 px at sigma 1,
@@ -148,7 +148,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     if len(x1) < 8:
         raise DegenerateError(f"x1, x2: {len(x1)} matches; automatic estimation needs at least 8 to find F "
                               "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
-    F = robust_F(x1, x2, t_F, 0.999, opts)
+    F = robust_F(x1, x2, t_F, 0.999, opts, refine_F)
     if F is None:
         raise DegenerateError("no epipole can be found: robust F estimation found no consistent set of 8 or more "
                               "matches (all matches on one plane? use fhgraph.estimate_homography)")
