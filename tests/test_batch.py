@@ -30,10 +30,22 @@ def test_results_in_order_and_identical_with_a_process_pool():
 
 
 def test_thread_pool_and_options_pass_through():
+    # one LM iteration stops every job short of convergence, which the defaults reach in several:
+    # the results must be those of fhgraph.estimate with the same options, not with the defaults
     js = jobs(3)
+    opts = {"max_iterations": 1}
     with cf.ThreadPoolExecutor(max_workers=2) as ex:
-        rs = fhgraph.estimate_many(js, method="separate", options={"max_iterations": 50}, executor=ex, progress=False)
-    assert all(r.method == "separate" for r in rs)
+        rs = fhgraph.estimate_many(js, method="separate", options=opts, executor=ex, progress=False)
+    for (x1, x2, labels), r in zip(js, rs):
+        assert r.method == "separate"
+        limited = fhgraph.estimate(x1, x2, labels, method="separate", options=opts)
+        default = fhgraph.estimate(x1, x2, labels, method="separate")
+        assert default.status is fhgraph.Status.CONVERGED and default.iterations > 1
+        assert r.status is fhgraph.Status.MAX_ITERATIONS
+        assert r.iterations == limited.iterations == 1
+        np.testing.assert_array_equal(r.F, limited.F)
+        assert r.cost_history == limited.cost_history
+        assert not np.allclose(r.F, default.F, rtol=0, atol=1e-12)
 
 
 def test_bad_jobs_and_executor():
