@@ -3,7 +3,9 @@ import json
 import numpy as np
 import pytest
 
+import fhgraph
 from fhgraph.cli import main
+from fhgraph.metrics import compatibility, epipolar_error, transfer_error
 from fhgraph.simulate import simulate
 
 
@@ -84,6 +86,24 @@ def test_missing_columns_and_arrays(tmp_path, capsys, scene):
     assert "array 'x1' has NaN or inf" in capsys.readouterr().err
 
 
-def test_demo_runs(capsys):
-    assert main(["demo", "--planes", "2"]) == 0
-    assert "joint" in capsys.readouterr().out
+def test_demo_rows_are_the_methods_they_name(capsys):
+    # each row's numbers must be those of an estimate with the method the row names, on the scene
+    # the demo draws; joint alone is compatible to machine precision (H_k^T F skew-symmetric)
+    assert main(["demo", "--planes", "2", "--sigma", "0.7", "--seed", "4"]) == 0
+    rows = {}
+    for line in capsys.readouterr().out.splitlines():
+        cells = line.split()
+        if cells and cells[0] in ("joint", "separate", "linear"):
+            rows[cells[0]] = [float(c) for c in cells[1:]]
+    assert sorted(rows) == ["joint", "linear", "separate"]
+    sc = simulate(2, sigma=0.7, rng=4)
+    for method, (f_err, h_err, comp) in rows.items():
+        r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, method=method, sigma=0.7)
+        assert f_err == pytest.approx(epipolar_error(r.F, sc.x1_true, sc.x2_true), abs=6e-5)
+        want_h = np.mean([transfer_error(r.H[k], sc.x1_true[sc.labels == k], sc.x2_true[sc.labels == k])
+                          for k in r.H])
+        assert h_err == pytest.approx(want_h, abs=6e-5)
+        assert comp == pytest.approx(max(compatibility(H, r.F) for H in r.H.values()), rel=0.01)
+    assert rows["joint"][2] < 1e-12
+    assert rows["separate"][2] > 1e-6 and rows["linear"][2] > 1e-6
+    assert rows["separate"][:2] != rows["linear"][:2]
