@@ -354,17 +354,23 @@ def test_matches_that_cannot_determine_F_raise_degenerate_error(method, case):
 
 
 def test_match_mapped_exactly_by_the_initial_homography_does_not_crash():
+    # a point off the plane that did not move is mapped exactly by the warm start H = I: its
+    # parallax is zero there, which must neither raise nor warn; the warm start must reach the
+    # minimum that the default start reaches
     sc = simulate(1, sigma=0.0, off_plane_points=3, rng=1)
     x2 = sc.x2.copy()
     still = np.flatnonzero(sc.labels < 0)[0]
     x2[still] = sc.x1[still]  # a point that did not move: x2 = I x1
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        try:
-            r = fhgraph.estimate(sc.x1, x2, sc.labels, initial={"H": {0: np.eye(3)}})
-        except DegenerateError:
-            return
+        r = fhgraph.estimate(sc.x1, x2, sc.labels, initial={"H": {0: np.eye(3)}})
+        r0 = fhgraph.estimate(sc.x1, x2, sc.labels)
     assert_finite(r)
+    assert r.status is fhgraph.Status.CONVERGED
+    assert r.initial_cost > r.final_cost
+    assert r.final_cost == pytest.approx(r0.final_cost, rel=1e-8)
+    np.testing.assert_allclose(r.F, r0.F, atol=1e-8)
+    np.testing.assert_allclose(r.H[0], r0.H[0], atol=1e-8)
 
 
 # -- too few points -------------------------------------------------------------------------------
