@@ -170,9 +170,16 @@ def test_outliers_of_F_are_never_on_a_plane():
 def test_plane_points_are_inliers_of_a_homography_fitted_to_them():
     from fhgraph import estimate_homography
 
-    _, x1, x2, _ = scene_with_outliers(6, sigma=1.0)
+    sc, x1, x2, true = scene_with_outliers(6, sigma=1.0)
     labels = detect_planes(x1, x2, sigma=1.0, rng=0)
     _, t_H = inlier_thresholds(1.0)
+    # one found plane per true plane, each holding most of its true plane's points
+    assert labels.max() + 1 == len(sc.H) == 3
+    majority = [np.bincount(labels[(true == k) & (labels >= 0)], minlength=3) for k in sorted(sc.H)]
+    owner = [int(np.argmax(c)) for c in majority]
+    assert sorted(owner) == [0, 1, 2]
+    for k, c in zip(sorted(sc.H), majority):
+        assert c.max() > 0.5 * np.sum(true == k)
     for k in range(labels.max() + 1):
         m = labels == k
         H = estimate_homography(x1[m], x2[m], sigma=1.0).H
