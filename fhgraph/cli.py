@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib
+import io
 import json
+import math
+import os
 import sys
+import tempfile
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -17,15 +24,58 @@ class CLIError(Exception):
     """A user error: printed without a traceback, exit code 2."""
 
 
+def _check_output(path, option: str, directory: bool = False) -> None:
+    """Fail now, before a long run, when ``path`` cannot be written (as a directory if ``directory``).
+
+    Missing parent folders are fine (they are created when writing); the nearest existing one must
+    be a directory in which a file can be created, which is tried with a temporary file.
+    """
+    p = Path(path)
+    if p.exists():
+        if directory and not p.is_dir():
+            raise CLIError(f"{option}: {p} is not a directory")
+        if not directory and p.is_dir():
+            raise CLIError(f"{option}: {p} is a directory; expected a file name")
+        if directory:
+            _check_can_create(p, p, option)
+            return
+        try:
+            with p.open("ab"):  # opens for writing without changing the file
+                pass
+        except OSError as exc:
+            raise CLIError(f"{option}: cannot write {p} ({exc.strerror})") from None
+        return
+    base = p.absolute().parent
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise CLIError(f"{option}: cannot create {p}: {base} is not a directory")
+    _check_can_create(base, p, option)
+
+
+def _check_can_create(base: Path, target: Path, option: str) -> None:
+    try:
+        fd, tmp = tempfile.mkstemp(dir=base, prefix=".fhgraph-check-")
+    except OSError as exc:
+        raise CLIError(f"{option}: cannot create {target}: cannot write in {base} ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(tmp)
+
+
 def _write_json(doc, path):
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(doc, indent=1))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(doc, indent=1))
+    except OSError as exc:
+        raise CLIError(f"--json: cannot write {path} ({exc.strerror or exc})") from None
     print(f"wrote {path}")
 
 
-def _run_sequence(seq, args, image_size=None) -> int:
+def _run_sequence(seq, args, image_size=None, where=None) -> int:
     from .evaluation import EvaluationOptions, evaluate_sequence, format_tables
+
+    where = where or seq.name
 
     pair = tuple(args.pair)
     for v in pair:
@@ -40,6 +90,24 @@ def _run_sequence(seq, args, image_size=None) -> int:
                              detect_sigma=args.detect_sigma)
     if args.linked and args.planes != "3d":
         raise CLIError("--linked: needs global plane labels from the 3D points (--planes 3d)")
+    if seq.P is None:
+        raise CLIError(f"{where}: no cameras (<prefix>.<NNN>.P files); the evaluation compares with the "
+                       "F of the calibrated cameras")
+    if args.planes == "3d" and seq.points3d is None:
+        raise CLIError(f"{where}: --planes 3d needs the 3D points (<prefix>.p3d); use --planes 2d")
+    if args.linked:
+        shared = (seq.tracks >= 0).astype(int)
+        shared = shared.T @ shared  # shared[i, j]: tracks seen in views i and j
+        if not np.any(np.triu(shared, 1) >= opts.min_points):
+            raise CLIError(f"--linked: no pair of views shares at least {opts.min_points} tracks; nothing to link")
+    if args.json:
+        _check_output(args.json, "--json")
+    if args.plot:
+        _check_output(args.plot, "--plot", directory=True)
+        try:
+            importlib.import_module("matplotlib")
+        except ImportError:
+            raise CLIError("--plot: needs matplotlib (pip install 'fhgraph[plot]')") from None
     doc = evaluate_sequence(seq, planes=args.planes, image_size=image_size, options=opts,
                             progress=not args.no_progress, linked=args.linked)
     print(format_tables(doc, pair=pair, paper=args.paper))
@@ -65,21 +133,31 @@ def _sequence(args) -> int:
 
     try:
         seq = load_vgg(args.directory)
-    except (FileNotFoundError, ValueError) as exc:
+    except (OSError, ValueError) as exc:  # missing, not a directory, unreadable or malformed files
         raise CLIError(str(exc)) from None
     size = tuple(args.image_size) if args.image_size else seq.image_size
     if size is None:
         raise CLIError(f"{args.directory}: no images found; give their size with --image-size W H")
     args.paper = False
-    return _run_sequence(seq, args, image_size=size)
+    return _run_sequence(seq, args, image_size=size, where=args.directory)
 
 
-def read_matches(path, label_column=None):
-    """(x1, x2, labels or None) from a CSV (header row naming x1,y1,x2,y2[,label]) or an NPZ file."""
-    path = Path(path)
-    if not path.is_file():
-        raise CLIError(f"{path}: no such file")
-    if path.suffix.lower() == ".npz":
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")  # a zip's first entry, or an empty zip
+_NPY_MAGIC = b"\x93NUMPY"
+
+
+def _read_npz(path: Path, label_column):
+    """The arrays x1, x2 (and the labels) of an NPZ file; a damaged file is a CLIError."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(6)
+    except OSError as exc:
+        raise CLIError(f"{path}: cannot read ({exc.strerror})") from None
+    if head.startswith(_NPY_MAGIC):
+        raise CLIError(f"{path}: a single .npy array, not an NPZ archive (numpy.savez(path, x1=..., x2=...))")
+    if not head.startswith(_ZIP_MAGIC):
+        raise CLIError(f"{path}: not an NPZ archive (expected a zip file written by numpy.savez)")
+    try:
         with np.load(path, allow_pickle=False) as z:
             for name in ("x1", "x2"):
                 if name not in z:
@@ -89,13 +167,46 @@ def read_matches(path, label_column=None):
                 if label_column not in z:
                     raise CLIError(f"{path}: array {label_column!r} (--labels) is missing (found {sorted(z.files)})")
                 arrays["labels"] = z[label_column]
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise CLIError(f"{path}: cannot read the NPZ archive ({type(exc).__name__}: {exc})") from None
+    return arrays
+
+
+def _read_text(path: Path) -> str:
+    """The file as text: UTF-8, with or without a byte order mark; anything else is a CLIError."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise CLIError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        start = exc.start + (3 if data.startswith(b"\xef\xbb\xbf") else 0)
+        line = data.count(b"\n", 0, start) + 1
+        raise CLIError(f"{path}: line {line}: not UTF-8 text (byte 0x{data[start]:02x}); save the file "
+                       "as UTF-8") from None
+
+
+def read_matches(path, label_column=None):
+    """(x1, x2, labels or None) from a CSV or an NPZ file; a missing or malformed file is a CLIError.
+
+    CSV: UTF-8 text (a byte order mark is skipped), a header row naming x1,y1,x2,y2[,label_column].
+    NPZ: a ``numpy.savez`` archive with arrays x1, x2 (N, 2) [and label_column (N,)], pixels.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise CLIError(f"{path}: is a directory; expected a CSV or NPZ file of matches")
+    if not path.is_file():
+        raise CLIError(f"{path}: no such file")
+    if path.suffix.lower() == ".npz":
+        arrays = _read_npz(path, label_column)
         for name, a in arrays.items():
             if not np.issubdtype(a.dtype, np.number):
                 raise CLIError(f"{path}: array {name!r} is not numeric (dtype {a.dtype})")
             if not np.all(np.isfinite(a)):
                 raise CLIError(f"{path}: array {name!r} has NaN or inf")
         return arrays["x1"], arrays["x2"], arrays.get("labels")
-    with path.open(newline="") as f:
+    with io.StringIO(_read_text(path), newline="") as f:
         reader = csv.reader(f)
         try:
             header = [h.strip() for h in next(reader)]
@@ -128,19 +239,52 @@ def read_matches(path, label_column=None):
 
 
 def _sigma_arg(text: str):
-    """--sigma: a number of pixels or 'estimate'."""
+    """--sigma: a positive number of pixels or 'estimate'."""
     if text == "estimate":
         return text
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of pixels or 'estimate', got {text!r}") from None
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number of pixels or 'estimate', got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return value
+
+
+def _int_at_least(minimum: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    return parse
+
+
+_positive_int = _int_at_least(1, "a positive integer")
+_seed_arg = _int_at_least(0, "a non-negative integer")
 
 
 def _estimate(args) -> int:
     import fhgraph
 
     x1, x2, labels = read_matches(args.matches, args.labels)
+    _check_output(args.json, "--json")
+    if args.covariance and args.method == "linear":
+        raise CLIError("--covariance: the linear method has no covariance; use --method joint or separate")
     if args.no_planes:
         labels = -np.ones(len(x1), int)
     try:
@@ -151,8 +295,6 @@ def _estimate(args) -> int:
     doc = r.to_dict()
     doc["outliers"] = int((~r.inliers).sum())
     if args.covariance:
-        if args.method == "linear":
-            raise CLIError("--covariance: the linear method has no covariance; use --method joint or separate")
         doc["covariance_F"] = r.covariance_F().tolist()
         doc["covariance_H"] = {str(k): r.covariance_H(k).tolist() for k in r.H}
         try:
@@ -186,12 +328,13 @@ def _add_eval_args(p):
                    help="the pair of Table II (default 3 4)")
     p.add_argument("--planes", choices=["3d", "2d"], default="3d",
                    help="plane labels from RANSAC on the 3D points (global) or per-pair 2D detection")
-    p.add_argument("--sigma", type=float, default=0.5, help="corner noise, px (default 0.5)")
+    p.add_argument("--sigma", type=_positive_float, default=0.5, help="corner noise, px (default 0.5)")
     p.add_argument("--detect-sigma", type=_sigma_arg, default=None,
                    help="with --planes 2d: the detection's noise level, px, or 'estimate' (per pair, from "
                         "its matches); default: --sigma")
-    p.add_argument("--samples", type=int, default=50_000, help="Zhang distance samples each way")
-    p.add_argument("--plane-threshold", type=float, default=None,
+    p.add_argument("--samples", type=_positive_int, default=50_000,
+                   help="Zhang distance samples each way (default 50000)")
+    p.add_argument("--plane-threshold", type=_positive_float, default=None,
                    help="3D plane RANSAC distance, world units (default: 0.1 at the Corridor's scale)")
     p.add_argument("--json", metavar="PATH", help="write the full evaluation as JSON")
     p.add_argument("--plot", metavar="DIR", help="write PNG pictures to DIR")
@@ -207,8 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_eval_args(c)
     c.set_defaults(func=_corridor)
     s = sub.add_parser("sequence", help="the same evaluation on any VGG-format directory")
-    s.add_argument("directory")
-    s.add_argument("--image-size", nargs=2, type=int, metavar=("W", "H"))
+    s.add_argument("directory", help="folder of a VGG multiview sequence (corners, nview-corners, P, p3d)")
+    s.add_argument("--image-size", nargs=2, type=_positive_int, metavar=("W", "H"),
+                   help="image width and height, px (default: from the sequence's images)")
     _add_eval_args(s)
     s.set_defaults(func=_sequence)
     e = sub.add_parser("estimate", help="estimate F and homographies from a CSV or NPZ file of matches")
@@ -216,28 +360,31 @@ def build_parser() -> argparse.ArgumentParser:
     g = e.add_mutually_exclusive_group()
     g.add_argument("--labels", metavar="COLUMN", help="column (CSV) or array (NPZ) of plane labels, -1 = none")
     g.add_argument("--no-planes", action="store_true", help="estimate F alone")
-    e.add_argument("--method", choices=["joint", "separate", "linear"], default="joint")
+    e.add_argument("--method", choices=["joint", "separate", "linear"], default="joint",
+                   help="joint (F and H in one graph, default), separate (F and each H alone) or linear")
     e.add_argument("--sigma", type=_sigma_arg, default=1.0,
                    help="noise, px, or 'estimate' (from the matches; the best F from raw matches)")
     e.add_argument("--covariance", action="store_true", help="also write the covariances")
-    e.add_argument("--seed", type=int, default=0,
+    e.add_argument("--seed", type=_seed_arg, default=0,
                    help="seed of the automatic plane and outlier detection (without --labels or --no-planes)")
-    e.add_argument("--json", metavar="PATH", required=True)
+    e.add_argument("--json", metavar="PATH", required=True, help="write the estimate as JSON (required)")
     e.set_defaults(func=_estimate)
     d = sub.add_parser("demo", help="joint vs separate vs linear on a synthetic scene")
-    d.add_argument("--planes", type=int, default=3)
-    d.add_argument("--sigma", type=float, default=1.0)
-    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--planes", type=_positive_int, default=3, help="number of planes (default 3)")
+    d.add_argument("--sigma", type=_positive_float, default=1.0, help="noise added to the matches, px (default 1)")
+    d.add_argument("--seed", type=_seed_arg, default=0, help="seed of the scene (default 0)")
     d.set_defaults(func=_demo)
     return p
 
 
 def main(argv=None) -> int:
+    """Run the command line; 0 on success, 2 for a usage or data error (one line on stderr)."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except CLIError as exc:
-        print(f"fhgraph {args.command}: error: {exc}", file=sys.stderr)
+    except (CLIError, ValueError) as exc:  # ValueError (with DegenerateError): data the library rejected
+        message = " ".join(str(exc).split())
+        print(f"fhgraph {args.command}: error: {message}", file=sys.stderr)
         return 2
 
 

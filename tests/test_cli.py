@@ -1,9 +1,11 @@
+import argparse
 import json
+import sys
 
 import numpy as np
 import pytest
 
-from fhgraph.cli import main
+from fhgraph.cli import build_parser, main
 from fhgraph.simulate import simulate
 
 
@@ -57,7 +59,7 @@ def test_estimate_with_sigma_estimate_and_a_bad_sigma(tmp_path, scene, capsys):
     assert d["sigma"] == pytest.approx(0.5, rel=0.25) and len(d["H"]) == 2
     with pytest.raises(SystemExit):
         main(["estimate", str(tmp_path / "m.csv"), "--sigma", "half", "--json", str(out)])
-    assert "expected a number of pixels or 'estimate', got 'half'" in capsys.readouterr().err
+    assert "expected a positive number of pixels or 'estimate', got 'half'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("extra,message", [
@@ -87,3 +89,160 @@ def test_missing_columns_and_arrays(tmp_path, capsys, scene):
 def test_demo_runs(capsys):
     assert main(["demo", "--planes", "2"]) == 0
     assert "joint" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ user errors: one line, exit code 2
+
+
+def fails(capsys, argv, *fragments):
+    """main(argv) exits with code 2 and a one-line 'fhgraph <command>: error: ...' naming the problem."""
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse
+        rc = exc.code
+    cap = capsys.readouterr()
+    assert rc == 2, cap.err
+    assert "Traceback" not in cap.err
+    last = cap.err.strip().splitlines()[-1]
+    assert last.startswith(f"fhgraph {argv[0]}: error: "), cap.err
+    for f in fragments:
+        assert f in last, last
+    return cap
+
+
+def test_csv_not_utf8_names_the_file_and_line(tmp_path, scene, capsys):
+    write_csv(tmp_path / "m.csv", scene)
+    lines = (tmp_path / "m.csv").read_bytes().split(b"\n")
+    lines[2] = "1,2,3,caf\xe9,0".encode("latin-1")  # line 3, in Latin-1
+    (tmp_path / "m.csv").write_bytes(b"\n".join(lines))
+    fails(capsys, ["estimate", str(tmp_path / "m.csv"), "--json", str(tmp_path / "r.json")],
+          "m.csv: line 3: not UTF-8 text (byte 0xe9)")
+
+
+def test_csv_with_a_utf8_bom_is_read(tmp_path, scene):
+    write_csv(tmp_path / "m.csv", scene)
+    (tmp_path / "m.csv").write_bytes(b"\xef\xbb\xbf" + (tmp_path / "m.csv").read_bytes())
+    out = tmp_path / "r.json"
+    assert main(["estimate", str(tmp_path / "m.csv"), "--labels", "plane", "--sigma", "0.5", "--json", str(out)]) == 0
+    assert set(json.loads(out.read_text())["H"]) == {"0", "1"}
+
+
+def test_corrupt_npz(tmp_path, scene, capsys):
+    np.savez(tmp_path / "good.npz", x1=scene.x1, x2=scene.x2)
+    good = (tmp_path / "good.npz").read_bytes()
+    cases = {
+        "text.npz": (b"x1,y1,x2,y2\n1,2,3,4\n", "not an NPZ archive"),
+        "garbage.npz": (b"PK\x03\x04" + b"\x00" * 60, "cannot read the NPZ archive"),
+        "truncated.npz": (good[:len(good) // 2], "cannot read the NPZ archive"),
+        "flipped.npz": (good[:200] + bytes([good[200] ^ 0xFF]) + good[201:], "cannot read the NPZ archive"),
+    }
+    for name, (data, message) in cases.items():
+        (tmp_path / name).write_bytes(data)
+        fails(capsys, ["estimate", str(tmp_path / name), "--json", str(tmp_path / "r.json")], f"{name}: {message}")
+    np.save(tmp_path / "single.npy", scene.x1)
+    (tmp_path / "single.npy").rename(tmp_path / "single.npz")
+    fails(capsys, ["estimate", str(tmp_path / "single.npz"), "--json", str(tmp_path / "r.json")],
+          "single.npz: a single .npy array, not an NPZ archive")
+
+
+def test_matches_that_is_a_directory(tmp_path, capsys):
+    fails(capsys, ["estimate", str(tmp_path), "--json", str(tmp_path / "r.json")], f"{tmp_path}: is a directory")
+    fails(capsys, ["estimate", str(tmp_path / "none.csv"), "--json", str(tmp_path / "r.json")], "none.csv: no such file")
+
+
+def test_json_not_writable_is_found_before_the_estimate(tmp_path, scene, capsys):
+    write_csv(tmp_path / "m.csv", scene)
+    (tmp_path / "out").mkdir()
+    cap = fails(capsys, ["estimate", str(tmp_path / "m.csv"), "--json", str(tmp_path / "out")],
+                f"--json: {tmp_path / 'out'} is a directory")
+    assert cap.out == ""  # the estimate did not run
+    cap = fails(capsys, ["estimate", str(tmp_path / "m.csv"), "--json", str(tmp_path / "m.csv" / "sub" / "r.json")],
+                f"--json: cannot create {tmp_path / 'm.csv' / 'sub' / 'r.json'}: {tmp_path / 'm.csv'} is not a directory")
+    assert cap.out == ""
+    out = tmp_path / "new" / "dir" / "r.json"  # missing folders are still created
+    assert main(["estimate", str(tmp_path / "m.csv"), "--labels", "plane", "--json", str(out)]) == 0
+    assert out.is_file() and sorted(p.name for p in (tmp_path / "new" / "dir").iterdir()) == ["r.json"]
+
+
+def write_vgg(directory, cameras=True, p3d=True, n=10):
+    """Two views of n 3D points (too few for the evaluation's 20 shared tracks)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    X = np.random.default_rng(0).uniform(-1, 1, (n, 3)) + [0, 0, 5]
+    for k in range(2):
+        P = np.array([[500.0, 0, 320, 500 * k], [0, 500, 240, 0], [0, 0, 1, 0]])
+        x = (P @ np.c_[X, np.ones(n)].T).T
+        np.savetxt(directory / f"t.00{k}.corners", x[:, :2] / x[:, 2:])
+        if cameras:
+            np.savetxt(directory / f"t.00{k}.P", P)
+    (directory / "t.nview-corners").write_text("".join(f"{i} {i}\n" for i in range(n)))
+    if p3d:
+        np.savetxt(directory / "t.p3d", X)
+    return directory
+
+
+def test_sequence_data_errors(tmp_path, capsys):
+    (tmp_path / "f.txt").write_text("x")
+    fails(capsys, ["sequence", str(tmp_path / "f.txt")], "f.txt is not a directory")
+    d = write_vgg(tmp_path / "nop3d", p3d=False)
+    fails(capsys, ["sequence", str(d), "--image-size", "640", "480", "--pair", "0", "1"],
+          "--planes 3d needs the 3D points", "p3d")
+    d = write_vgg(tmp_path / "noP", cameras=False)
+    fails(capsys, ["sequence", str(d), "--image-size", "640", "480", "--pair", "0", "1"],
+          "no cameras", ".P files")
+    d = write_vgg(tmp_path / "tiny")
+    fails(capsys, ["sequence", str(d), "--image-size", "640", "480", "--pair", "0", "1", "--linked", "--no-progress"],
+          "--linked: no pair of views shares at least 20 tracks")
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--image-size", "0", "0"], "argument --image-size: expected a positive integer, got '0'"),
+    (["--image-size", "640", "-1"], "argument --image-size: expected a positive integer, got '-1'"),
+    (["--samples", "0"], "argument --samples: expected a positive integer, got '0'"),
+    (["--sigma", "-1"], "argument --sigma: expected a positive finite number, got '-1'"),
+    (["--sigma", "nan"], "argument --sigma: expected a positive finite number, got 'nan'"),
+    (["--plane-threshold", "-1"], "argument --plane-threshold: expected a positive finite number, got '-1'"),
+    (["--plane-threshold", "0"], "argument --plane-threshold: expected a positive finite number, got '0'"),
+    (["--planes", "2d", "--detect-sigma", "-1"],
+     "argument --detect-sigma: expected a positive number of pixels or 'estimate', got '-1'"),
+])
+def test_sequence_bad_numbers_are_parse_errors(tmp_path, capsys, argv, message):
+    d = write_vgg(tmp_path / "tiny")
+    fails(capsys, ["sequence", str(d), "--pair", "0", "1", "--no-progress", *(["--image-size", "640", "480"]
+          if "--image-size" not in argv else []), *argv], message)
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["demo", "--planes", "0"], "argument --planes: expected a positive integer, got '0'"),
+    (["demo", "--sigma", "0"], "argument --sigma: expected a positive finite number, got '0'"),
+    (["demo", "--seed", "-1"], "argument --seed: expected a non-negative integer, got '-1'"),
+    (["estimate", "m.csv", "--json", "r.json", "--seed", "-1"],
+     "argument --seed: expected a non-negative integer, got '-1'"),
+    (["estimate", "m.csv", "--json", "r.json", "--sigma", "-1"],
+     "argument --sigma: expected a positive number of pixels or 'estimate', got '-1'"),
+])
+def test_other_bad_numbers_are_parse_errors(capsys, argv, message):
+    fails(capsys, argv, message)
+
+
+def test_plot_without_matplotlib_fails_before_the_evaluation(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib raises ImportError
+    cap = fails(capsys, ["corridor", "--plot", str(tmp_path / "pics"), "--samples", "100", "--no-progress"],
+                "--plot: needs matplotlib (pip install 'fhgraph[plot]')")
+    assert cap.out == "" and not (tmp_path / "pics").exists()
+
+
+def test_plot_and_json_outputs_are_checked_before_the_evaluation(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    cap = fails(capsys, ["corridor", "--plot", str(tmp_path / "f"), "--no-progress"],
+                f"--plot: {tmp_path / 'f'} is not a directory")
+    assert cap.out == ""
+    cap = fails(capsys, ["corridor", "--json", str(tmp_path), "--no-progress"], f"--json: {tmp_path} is a directory")
+    assert cap.out == ""
+
+
+def test_every_option_has_a_help_text():
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    missing = [f"{name} {a.dest}" for name, p in sub.choices.items() for a in p._actions
+               if not isinstance(a, argparse._HelpAction) and not a.help]
+    assert missing == []
