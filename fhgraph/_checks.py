@@ -7,7 +7,20 @@ import numbers
 import numpy as np
 
 __all__ = ["as_rng", "check_points", "check_pair", "check_labels", "check_sigma", "check_choice", "check_int",
-           "check_matrix3"]
+           "check_matrix3", "plain"]
+
+
+def plain(value):
+    """A numpy scalar as the Python number (or bool, str) it holds, for messages: 2.0, not np.float32(2.0)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _shown(value) -> str:
+    """The type of a wrong value, and the value itself when it is short (a number, bool or string)."""
+    v = plain(value)
+    if isinstance(v, (numbers.Number, str)) and len(repr(v)) <= 40:
+        return f"{type(value).__name__} {v!r}"
+    return type(value).__name__
 
 
 def as_rng(rng) -> np.random.Generator:
@@ -87,31 +100,32 @@ def check_sigma(sigma, name: str = "sigma", allow_estimate: bool = False):
         if allow_estimate and sigma == "estimate":
             return sigma
         raise ValueError(f"{name}: expected a positive number of pixels"
-                         + (" or 'estimate'" if allow_estimate else "") + f", got {sigma!r}")
+                         + (" or 'estimate'" if allow_estimate else "") + f", got {plain(sigma)!r}")
     if isinstance(sigma, bool) or not isinstance(sigma, (numbers.Real, np.floating, np.integer)):
         raise TypeError(f"{name}: expected a positive number of pixels, got {type(sigma).__name__}")
     try:
         s = float(sigma)
     except OverflowError:
-        raise ValueError(f"{name}: expected a positive finite number of pixels, got {sigma!r}") from None
+        raise ValueError(f"{name}: expected a positive finite number of pixels, got {plain(sigma)!r}") from None
     if not np.isfinite(s) or s <= 0:
-        raise ValueError(f"{name}: expected a positive finite number of pixels, got {sigma!r}")
+        raise ValueError(f"{name}: expected a positive finite number of pixels, got {plain(sigma)!r}")
     return s
 
 
 def check_int(value, name: str, minimum: int) -> int:
     """An integer (numpy integers accepted, bools not) >= minimum."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name}: expected an int, got {type(value).__name__}")
+        raise TypeError(f"{name}: expected an int, got {_shown(value)}")
     if value < minimum:
-        raise ValueError(f"{name}: expected an int >= {minimum}, got {value}")
+        raise ValueError(f"{name}: expected an int >= {minimum}, got {plain(value)!r}")
     return int(value)
 
 
 def check_choice(value, name: str, choices: tuple[str, ...]) -> str:
+    """One of ``choices`` (a numpy string is returned as a str)."""
     if not isinstance(value, str) or value not in choices:
-        raise ValueError(f"{name}: expected one of {', '.join(repr(c) for c in choices)}, got {value!r}")
-    return value
+        raise ValueError(f"{name}: expected one of {', '.join(repr(c) for c in choices)}, got {plain(value)!r}")
+    return str(value)
 
 
 def check_matrix3(M, name: str) -> np.ndarray:

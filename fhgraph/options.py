@@ -7,6 +7,10 @@ import math
 import numbers
 from dataclasses import dataclass
 
+import numpy as np
+
+from ._checks import plain
+
 __all__ = ["SolverOptions", "as_options"]
 
 
@@ -25,6 +29,9 @@ class SolverOptions:
         error_tolerance: stop when the GTSAM cost falls below this.
         lambda_initial, lambda_factor, lambda_lower_bound, lambda_upper_bound: LM damping schedule.
         diagonal_damping: damp with the diagonal of the Hessian (Marquardt) instead of the identity.
+
+    Numbers may be numpy scalars (``np.int64(50)``, ``np.float32(1e-8)``); they are stored as
+    Python int and float.
     """
 
     max_iterations: int = 100
@@ -38,21 +45,25 @@ class SolverOptions:
     diagonal_damping: bool = False
 
     def __post_init__(self):
+        # numpy scalars are numbers too; every field is stored as a Python int, float or bool
         m = self.max_iterations
-        if isinstance(m, bool) or not isinstance(m, numbers.Integral) or not 1 <= m < 2**31:
-            raise ValueError(f"max_iterations: expected an integer in 1 .. 2**31 - 1, got {m!r}")
+        if isinstance(m, (bool, np.bool_)) or not isinstance(m, numbers.Integral) or not 1 <= m < 2**31:
+            raise ValueError(f"max_iterations: expected an integer in 1 .. 2**31 - 1, got {plain(m)!r}")
         object.__setattr__(self, "max_iterations", int(m))
         for name in ("relative_tolerance", "absolute_tolerance", "error_tolerance", "lambda_initial",
                      "lambda_lower_bound", "lambda_upper_bound"):
             val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, numbers.Real) or not val >= 0 or \
+            if isinstance(val, (bool, np.bool_)) or not isinstance(val, numbers.Real) or not val >= 0 or \
                     (name != "lambda_upper_bound" and not math.isfinite(val)):
-                raise ValueError(f"{name}: expected a finite non-negative number, got {val!r}")
+                raise ValueError(f"{name}: expected a finite non-negative number, got {plain(val)!r}")
+            object.__setattr__(self, name, float(val))
         lf = self.lambda_factor
-        if isinstance(lf, bool) or not isinstance(lf, numbers.Real) or not (lf > 1 and math.isfinite(lf)):
-            raise ValueError(f"lambda_factor: expected a finite number > 1, got {lf!r}")
-        if not isinstance(self.diagonal_damping, bool):
-            raise TypeError(f"diagonal_damping: expected True or False, got {self.diagonal_damping!r}")
+        if isinstance(lf, (bool, np.bool_)) or not isinstance(lf, numbers.Real) or not (lf > 1 and math.isfinite(lf)):
+            raise ValueError(f"lambda_factor: expected a finite number > 1, got {plain(lf)!r}")
+        object.__setattr__(self, "lambda_factor", float(lf))
+        if not isinstance(self.diagonal_damping, (bool, np.bool_)):
+            raise TypeError(f"diagonal_damping: expected True or False, got {plain(self.diagonal_damping)!r}")
+        object.__setattr__(self, "diagonal_damping", bool(self.diagonal_damping))
 
 
 def as_options(options, cls=SolverOptions):

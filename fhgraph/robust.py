@@ -9,13 +9,26 @@ point of sum_i rho(r_i).
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import plain
+
 __all__ = ["RobustLoss"]
 
 _KINDS = ("huber", "cauchy", "tukey")
+
+
+def _positive_float(value, name: str, expected: str) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected {expected}, got {type(value).__name__}")
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name}: expected {expected}, got {plain(value)!r}")
+    return v
 
 
 @dataclass(frozen=True)
@@ -24,8 +37,13 @@ class RobustLoss:
 
     kind: "huber" (rho = r^2/2 for r <= c, c r - c^2/2 beyond), "cauchy" (rho = c^2/2 log(1 + r^2/c^2))
     or "tukey" (biweight; rho = c^2/6 (1 - (1 - r^2/c^2)^3) for r <= c, c^2/6 beyond: points beyond c
-    get weight 0). scale: c in pixels (e.g. 2-3 sigma). max_rounds, tolerance: IRLS stopping rule
-    (largest weight change).
+    get weight 0). scale: c in pixels (e.g. 2-3 sigma), > 0. max_rounds (int >= 1), tolerance (> 0):
+    IRLS stopping rule, at most max_rounds solves, fewer when the largest weight change falls below
+    tolerance. Numbers may be numpy scalars; they are stored as Python float and int.
+
+    Raises:
+        ValueError for a kind not listed or a number out of range (NaN and inf included); TypeError
+        for a number of the wrong type (a string, a bool, a float max_rounds).
     """
 
     kind: str = "cauchy"
@@ -35,12 +53,16 @@ class RobustLoss:
 
     def __post_init__(self):
         if self.kind not in _KINDS:
-            raise ValueError(f"kind: expected one of {', '.join(repr(k) for k in _KINDS)}, got {self.kind!r}")
-        if isinstance(self.scale, bool) or not isinstance(self.scale, (int, float)) or not self.scale > 0 \
-                or not np.isfinite(self.scale):
-            raise ValueError(f"scale: expected a positive number of pixels, got {self.scale!r}")
-        if not isinstance(self.max_rounds, int) or self.max_rounds < 1:
-            raise ValueError(f"max_rounds: expected a positive integer, got {self.max_rounds!r}")
+            raise ValueError(f"kind: expected one of {', '.join(repr(k) for k in _KINDS)}, got {plain(self.kind)!r}")
+        # numpy scalars are numbers too; they are stored as Python float and int
+        object.__setattr__(self, "scale", _positive_float(self.scale, "scale", "a positive number of pixels"))
+        m = self.max_rounds
+        if isinstance(m, (bool, np.bool_)) or not isinstance(m, numbers.Integral):
+            raise TypeError(f"max_rounds: expected a positive integer, got {type(m).__name__}")
+        if m < 1:
+            raise ValueError(f"max_rounds: expected a positive integer, got {plain(m)!r}")
+        object.__setattr__(self, "max_rounds", int(m))
+        object.__setattr__(self, "tolerance", _positive_float(self.tolerance, "tolerance", "a positive finite number"))
 
     def rho(self, r: np.ndarray) -> np.ndarray:
         """Loss per point, pixels squared (rho(r) ~ r^2 / 2 near 0)."""

@@ -99,3 +99,34 @@ def test_robust_refinement_starts_weighted_from_a_good_initial_F():
     r = fhgraph.estimate(x1, x2, -np.ones(120, int), sigma=0.5, initial={"F": sc.F},
                          robust=fhgraph.RobustLoss("cauchy", 1.0))
     assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 0.5
+
+
+@pytest.mark.parametrize("kwargs,error,message", [
+    ({"tolerance": "x"}, TypeError, "tolerance: expected a positive finite number, got str"),
+    ({"tolerance": float("nan")}, ValueError, "tolerance: expected a positive finite number, got nan"),
+    ({"tolerance": float("inf")}, ValueError, "tolerance: expected a positive finite number, got inf"),
+    ({"tolerance": 0.0}, ValueError, "tolerance: expected a positive finite number, got 0.0"),
+    ({"tolerance": True}, TypeError, "tolerance: expected a positive finite number, got bool"),
+    ({"scale": "2"}, TypeError, "scale: expected a positive number of pixels, got str"),
+    ({"scale": np.float32(-2.0)}, ValueError, "scale: expected a positive number of pixels, got -2.0$"),
+    ({"max_rounds": 2.0}, TypeError, "max_rounds: expected a positive integer, got float"),
+    ({"max_rounds": np.int64(0)}, ValueError, "max_rounds: expected a positive integer, got 0$"),
+])
+def test_robust_loss_arguments_are_checked(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        fhgraph.RobustLoss(**kwargs)
+
+
+def test_robust_loss_positional_tolerance_must_be_a_number():
+    with pytest.raises(TypeError, match="tolerance: expected a positive finite number, got str"):
+        fhgraph.RobustLoss("cauchy", 2.0, 5, "x")
+
+
+def test_robust_loss_accepts_numpy_scalars():
+    loss = fhgraph.RobustLoss("cauchy", np.float32(2.0), np.int64(5), np.float64(1e-6))
+    assert loss == fhgraph.RobustLoss("cauchy", 2.0, 5, 1e-6)
+    assert type(loss.scale) is float and type(loss.max_rounds) is int and type(loss.tolerance) is float
+    assert repr(loss) == "RobustLoss(kind='cauchy', scale=2.0, max_rounds=5, tolerance=1e-06)"
+    sc = simulate(1, sigma=1.0, rng=3)
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, robust=fhgraph.RobustLoss("huber", np.float32(2.0), np.int64(3)))
+    assert r.robust_cost == pytest.approx(np.sum(fhgraph.RobustLoss("huber", 2.0).rho(r.residuals)))
