@@ -1,9 +1,11 @@
 import concurrent.futures as cf
+import re
 
 import numpy as np
 import pytest
 
 import fhgraph
+from fhgraph import batch
 from fhgraph.simulate import simulate
 
 
@@ -67,3 +69,96 @@ def test_an_error_inside_a_chunk_names_its_job_and_bad_chunksize():
     for bad in (0, -1, 2.0, True):
         with pytest.raises(ValueError, match="chunksize: expected a positive integer"):
             fhgraph.estimate_many(js, progress=False, chunksize=bad)
+
+
+def check_returned(js, out, bad):
+    """out[n] is an exception for n in bad (dict n -> (type, message regex)), else the job's result."""
+    assert len(out) == len(js)
+    for n, (job, r) in enumerate(zip(js, out)):
+        if n in bad:
+            kind, message = bad[n]
+            assert type(r) is kind and re.match(message, str(r)), (n, r)
+        else:
+            assert isinstance(r, fhgraph.TwoViewResult), (n, r)
+            np.testing.assert_allclose(r.F, fhgraph.estimate(*job).F, atol=1e-12)
+
+
+def mixed_jobs():
+    js = jobs(5)
+    x1, x2, labels = js[1]
+    js[1] = (x1, x2, labels[:-1])  # labels of the wrong length
+    sc = simulate(1, off_plane_points=0, rng=3)
+    js[3] = (sc.x1, sc.x2, sc.labels)  # all points on one plane: F is not determined
+    return js
+
+
+BAD = {1: (ValueError, r"^jobs\[1\]: labels: expected shape"),
+       3: (fhgraph.DegenerateError, r"^jobs\[3\]: all points but 0 lie on plane 0")}
+
+
+def test_errors_return_gives_failed_jobs_as_exceptions_in_place():
+    js = mixed_jobs()
+    with pytest.raises(ValueError, match=r"^jobs\[1\]: labels"):
+        fhgraph.estimate_many(js, progress=False)  # errors="raise" is the default
+    check_returned(js, fhgraph.estimate_many(js, progress=False, errors="return"), BAD)
+
+
+@pytest.mark.parametrize("chunksize", [1, 2, 10])
+def test_errors_return_with_a_thread_pool(chunksize):
+    js = mixed_jobs()
+    with cf.ThreadPoolExecutor(max_workers=2) as ex:
+        out = fhgraph.estimate_many(js, executor=ex, progress=False, chunksize=chunksize, errors="return")
+    check_returned(js, out, BAD)
+
+
+def test_errors_return_with_a_process_pool():
+    js = mixed_jobs()
+    with cf.ProcessPoolExecutor(max_workers=2) as ex:
+        out = fhgraph.estimate_many(js, executor=ex, progress=False, chunksize=2, errors="return")
+    check_returned(js, out, BAD)
+
+
+def test_errors_return_covers_malformed_jobs_and_other_exceptions(monkeypatch):
+    js = jobs(3)
+    js[0] = np.zeros((3, 2))
+    with pytest.raises(TypeError, match=r"^jobs\[0\]: expected a tuple \(x1, x2, labels\), got ndarray"):
+        fhgraph.estimate_many(js, progress=False)
+    out = fhgraph.estimate_many(js, progress=False, errors="return")
+    check_returned(js, out, {0: (TypeError, r"^jobs\[0\]: expected a tuple \(x1, x2, labels\), got ndarray$")})
+
+    real = batch._one
+
+    def flaky(job, kwargs):
+        if len(job[0]) == len(js[2][0]):
+            raise RuntimeError("solver blew up")
+        return real(job, kwargs)
+
+    monkeypatch.setattr(batch, "_one", flaky)
+    with pytest.raises(RuntimeError, match="^solver blew up$"):  # raised as it is
+        fhgraph.estimate_many(js[1:], progress=False)
+    out = fhgraph.estimate_many(js[1:], progress=False, errors="return")
+    check_returned(js[1:], out, {1: (RuntimeError, r"^jobs\[1\]: solver blew up$")})
+
+
+class LostExecutor:
+    """An executor whose every task fails as a whole (a worker lost, an unpicklable job...)."""
+
+    def submit(self, fn, *args):
+        f = cf.Future()
+        f.set_exception(RuntimeError("worker lost"))
+        return f
+
+
+def test_errors_return_with_tasks_that_fail_in_the_executor():
+    js = jobs(3)
+    with pytest.raises(RuntimeError, match="worker lost"):
+        fhgraph.estimate_many(js, executor=LostExecutor(), progress=False, chunksize=2)
+    out = fhgraph.estimate_many(js, executor=LostExecutor(), progress=False, chunksize=2, errors="return")
+    assert [type(r) for r in out] == [RuntimeError] * 3
+    assert [str(r) for r in out] == ["jobs[0]: worker lost", "jobs[1]: worker lost", "jobs[2]: worker lost"]
+
+
+def test_errors_argument_is_checked():
+    for bad in ("ignore", None, True):
+        with pytest.raises(ValueError, match=r"errors: expected one of 'raise', 'return', got "):
+            fhgraph.estimate_many(jobs(1), progress=False, errors=bad)
