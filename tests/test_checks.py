@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import fhgraph
+from fhgraph import _checks as chk
 from fhgraph.simulate import simulate
 
 
@@ -141,10 +142,10 @@ def test_numpy_sigma_is_a_number(sc):
 
 @pytest.mark.parametrize("kwargs,exc,message", [
     ({"min_points": 3}, ValueError, "min_points: expected an int >= 4, got 3"),
-    ({"min_points": 8.0}, TypeError, "min_points: expected an int, got float"),
-    ({"min_points": True}, TypeError, "min_points: expected an int, got bool"),
+    ({"min_points": 8.0}, TypeError, "min_points: expected an int, got float 8.0"),
+    ({"min_points": True}, TypeError, "min_points: expected an int, got bool True"),
     ({"max_planes": 0}, ValueError, "max_planes: expected an int >= 1, got 0"),
-    ({"max_planes": "2"}, TypeError, "max_planes: expected an int, got str"),
+    ({"max_planes": "2"}, TypeError, "max_planes: expected an int, got str '2'"),
 ])
 def test_bad_integers_name_the_argument(sc, kwargs, exc, message):
     raises(exc, message, fhgraph.detect_planes, sc.x1, sc.x2, sigma=0.5, rng=0, **kwargs)
@@ -234,3 +235,50 @@ def test_negative_seed_names_the_argument():
     with pytest.raises(ValueError) as info:
         simulate(1, rng=-1)
     assert str(info.value).startswith("rng: ")
+
+
+# -- numpy scalars are numbers; messages show plain values --------------------------------------
+
+def test_check_sigma_accepts_numpy_scalars():
+    for s in (np.float32(2.0), np.float64(2.0), np.int64(2), np.int8(2)):
+        out = chk.check_sigma(s)
+        assert out == 2.0 and type(out) is float
+
+
+@pytest.mark.parametrize("value,shown", [(np.float32(-1.0), "-1.0"), (np.float64(0.0), "0.0"), (np.int64(0), "0"),
+                                         (np.float32("nan"), "nan"), (-1.5, "-1.5")])
+def test_check_sigma_messages_show_plain_values(value, shown):
+    with pytest.raises(ValueError, match=rf"sigma: expected a positive finite number of pixels, got {shown}$"):
+        chk.check_sigma(value)
+
+
+def test_check_sigma_string_and_type_errors():
+    assert chk.check_sigma("estimate", allow_estimate=True) == "estimate"
+    with pytest.raises(ValueError, match=r"sigma: expected a positive number of pixels or 'estimate', got 'half'"):
+        chk.check_sigma("half", allow_estimate=True)
+    with pytest.raises(TypeError, match="link_sigma: expected a positive number of pixels, got bool"):
+        chk.check_sigma(True, "link_sigma")
+
+
+def test_check_int_accepts_numpy_integers_and_shows_plain_values():
+    for v in (np.int64(5), np.int32(5), np.uint8(5), 5):
+        out = chk.check_int(v, "n", 1)
+        assert out == 5 and type(out) is int
+    with pytest.raises(ValueError, match=r"^n: expected an int >= 1, got 0$"):
+        chk.check_int(np.int64(0), "n", 1)
+    with pytest.raises(TypeError, match=r"^n: expected an int, got float32 2.0$"):
+        chk.check_int(np.float32(2.0), "n", 1)
+    with pytest.raises(TypeError, match=r"^n: expected an int, got bool True$"):
+        chk.check_int(np.bool_(True), "n", 1)
+
+
+def test_check_choice_shows_plain_values():
+    assert chk.check_choice(np.str_("joint"), "method", ("joint", "linear")) == "joint"
+    with pytest.raises(ValueError, match=r"^method: expected one of 'joint', 'linear', got 3$"):
+        chk.check_choice(np.int64(3), "method", ("joint", "linear"))
+
+
+def test_plain():
+    assert chk.plain(np.float32(2.0)) == 2.0 and type(chk.plain(np.float32(2.0))) is float
+    assert type(chk.plain(np.int64(5))) is int
+    assert chk.plain("x") == "x"
