@@ -66,8 +66,9 @@ class SolverOptions:
         object.__setattr__(self, "diagonal_damping", bool(self.diagonal_damping))
 
 
-def as_options(options, cls=SolverOptions):
-    """``options`` as a ``cls``: None (defaults), an instance, or a dict of field names."""
+def as_options(options, cls=SolverOptions, name: str = "options"):
+    """``options`` as a ``cls``: None (defaults), an instance, or a dict of field names; errors name
+    the argument ``name``."""
     if options is None:
         return cls()
     if isinstance(options, cls):
@@ -76,6 +77,6 @@ def as_options(options, cls=SolverOptions):
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(options) - names)
         if unknown:
-            raise ValueError(f"options: unknown option name(s) {unknown}; expected some of {sorted(names)}")
+            raise ValueError(f"{name}: unknown option name(s) {unknown}; expected some of {sorted(names)}")
         return cls(**options)
-    raise TypeError(f"options: expected {cls.__name__}, a dict or None, got {type(options).__name__}")
+    raise TypeError(f"{name}: expected {cls.__name__}, a dict or None, got {type(options).__name__}")
