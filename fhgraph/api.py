@@ -62,7 +62,8 @@ AUTO_MIN_POINTS = 8
 
 
 def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced",
-             initial=None, options=None, priors=None, robust=None, detection=None, rng=None) -> TwoViewResult:
+             initial=None, options=None, priors=None, robust=None, relief=0.0, detection=None,
+             rng=None) -> TwoViewResult:
     """Estimate F and the homography H_k of every labelled plane from point matches.
 
     Args:
@@ -98,6 +99,13 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         priors: optional list of priors (see :mod:`fhgraph.priors`), factors in the same graph.
         robust: optional :class:`fhgraph.RobustLoss` applied to each point's Sampson distance (IRLS);
             ``result.robust_cost`` is then sum_i rho(r_i) (pixels squared), reported apart.
+        relief: how far each plane's points may lie off their plane's homography, along their
+            epipolar lines (:mod:`fhgraph.geometry.relief`): 0.0 = the paper's model (flat planes);
+            a number of pixels for every plane or a dict plane id -> pixels; "estimate": tau_k of
+            each plane from its own points (kept at 0 unless the F(n, n) test at level
+            ``fhgraph.refine.RELIEF_LEVEL`` says the plane is not flat). The relief only adds
+            variance along each plane point's epipolar direction, so its epipolar information is
+            kept. ``result.relief`` gives tau_k. Only for method="joint".
         detection: with labels=None, a :class:`fhgraph.PlaneDetectionOptions` or a dict of its field
             names (the probability level and the smallest plane are ``AUTO_LEVEL`` and
             ``AUTO_MIN_POINTS``).
@@ -121,19 +129,23 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     sigma = chk.check_sigma(sigma, allow_estimate=True)
     opts: SolverOptions = as_options(options)
     if labels is None:
+        if isinstance(relief, dict):
+            raise ValueError("relief: a dict plane id -> pixels needs labels; with labels=None pass a number or "
+                             "'estimate'")
         return _estimate_auto(x1, x2, method=method, sigma=sigma, parameterization=parameterization,
-                              initial=initial, options=opts, priors=priors, robust=robust, detection=detection,
-                              rng=chk.as_rng(0 if rng is None else rng))
+                              initial=initial, options=opts, priors=priors, robust=robust, relief=relief,
+                              detection=detection, rng=chk.as_rng(0 if rng is None else rng))
     if detection is not None:
         raise ValueError("detection: only used with labels=None (automatic plane and outlier detection)")
     if rng is not None:
         raise ValueError("rng: only used with labels=None (the plane detection is random; with labels given "
                          "the estimate is deterministic)")
     return estimate_labelled(x1, x2, labels, method=method, sigma=sigma, parameterization=parameterization,
-                             initial=initial, options=opts, priors=priors, robust=robust)
+                             initial=initial, options=opts, priors=priors, robust=robust, relief=relief)
 
 
-def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, detection, rng):
+def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, relief, detection,
+                   rng):
     """labels=None: detection + refinement + re-assignment; full-length labels and inliers."""
     if initial is not None:
         raise ValueError("initial: not supported with labels=None")
@@ -164,7 +176,8 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                 labels[labels == k] = -1
         try:
             r = estimate_labelled(x1[inl], x2[inl], labels[inl], method=method, sigma=sigma,
-                                  parameterization=parameterization, options=options, priors=priors, robust=robust)
+                                  parameterization=parameterization, options=options, priors=priors, robust=robust,
+                                  relief=relief)
         except DegenerateError:
             if best is not None:
                 break

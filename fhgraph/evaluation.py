@@ -34,9 +34,14 @@ from .geometry import fundamental_from_cameras, left_null_vector, project
 from .metrics import epipolar_error, transfer_error, zhang_distance
 from .verify import verify_labels
 
-__all__ = ["EvaluationOptions", "evaluate_sequence", "format_tables", "PAPER", "METHODS"]
+__all__ = ["EvaluationOptions", "evaluate_sequence", "format_tables", "PAPER", "METHODS", "PAPER_METHODS"]
 
-METHODS = {"SIMU": "joint", "LM": "separate", "NORM": "linear"}
+#: the table rows: name -> the fhgraph.estimate arguments of that method (SIMU, LM and NORM are the
+#: paper's; RELIEF is the joint estimate with each plane's relief estimated, fhgraph.geometry.relief)
+METHODS = {"SIMU": {"method": "joint"}, "LM": {"method": "separate"}, "NORM": {"method": "linear"},
+           "RELIEF": {"method": "joint", "relief": "estimate"}}
+#: the methods of the paper's tables
+PAPER_METHODS = ("SIMU", "LM", "NORM")
 
 #: The paper's numbers (Chen and Suter 2009, Tables II and III; ERRATA.md).
 PAPER = {
@@ -141,8 +146,8 @@ def evaluate_pair(seq, i: int, j: int, labels_global, planes: str, opts: Evaluat
            "plane_points": {str(k): int((labels == k).sum()) for k in np.unique(labels[labels >= 0])},
            "plane_points_given": {str(k): int((given == k).sum()) for k in np.unique(given[given >= 0])},
            "F": {}, "H": {}, "distance": {}, "epipole_error": {}, "f_error": {}, "h_error": {}, "pairwise": {}}
-    for name, method in METHODS.items():
-        r = estimate(x1, x2, labels, method=method, sigma=opts.sigma)
+    for name, kwargs in METHODS.items():
+        r = estimate(x1, x2, labels, sigma=opts.sigma, **kwargs)
         add_method(rec, seq, name, r.F, r.H, labels, opts, image_size)
     for key in _PAIRS:
         a, b = key.split("-")
@@ -265,20 +270,20 @@ def format_tables(doc: dict, pair=(3, 4), paper: bool = True) -> str:
     else:
         out.append(f"Table II - views {pair[0]}-{pair[1]} ({rec['points']} points; plane points "
                    f"{rec['plane_points']}): Zhang distance, px" + ("   [paper]" if show_paper else ""))
-        for key in ("CALI-SIMU", "CALI-LM", "CALI-NORM", *_PAIRS) + (("CALI-LINKED",) if "linked" in doc else ()):
+        for key in (*(f"CALI-{m}" for m in _names(doc)), *_PAIRS):
             a, b = key.split("-")
             v = rec["distance"].get(b) if a == "CALI" else rec["pairwise"][key]
             p = f"   [{PAPER['table2'][key]:.4f}]" if show_paper and key in PAPER["table2"] else ""
             out.append(f"  {key:10s} {_fmt(v)}{p}")
         out.append("  epipole error, px" + ("   [paper]" if show_paper else ""))
         for m in _names(doc):
-            p = f"   [{PAPER['table2_epipole'][m]:.4f}]" if show_paper and m in METHODS else ""
+            p = f"   [{PAPER['table2_epipole'][m]:.4f}]" if show_paper and m in PAPER_METHODS else ""
             out.append(f"  {m:10s} {_fmt(rec['epipole_error'].get(m))}{p}")
     s = doc["summary"]
     n = len(doc["pairs"])
     out.append("")
     out.append(f"Table III - mean (variance) over {n} pairs: Zhang distance, px" + ("   [paper]" if paper else ""))
-    for key in ("CALI-SIMU", "CALI-LM", "CALI-NORM", *_PAIRS) + (("CALI-LINKED",) if "linked" in doc else ()):
+    for key in (*(f"CALI-{m}" for m in _names(doc)), *_PAIRS):
         a, b = key.split("-")
         st = s["distance"][b] if a == "CALI" else s["pairwise"][key]
         p = "   [{:.4f} ({:.4f})]".format(*PAPER["table3"][key]) if paper and key in PAPER["table3"] else ""
@@ -286,12 +291,12 @@ def format_tables(doc: dict, pair=(3, 4), paper: bool = True) -> str:
     out.append("  epipole error, px" + ("   [paper]" if paper else ""))
     for m in _names(doc):
         st = s["epipole_error"][m]
-        p = "   [{:.4f} ({:.4f})]".format(*PAPER["table3_epipole"][m]) if paper and m in METHODS else ""
+        p = "   [{:.4f} ({:.4f})]".format(*PAPER["table3_epipole"][m]) if paper and m in PAPER_METHODS else ""
         out.append(f"  {m:10s} {_fmt(st['mean'])} ({_fmt(st['var'], 7)}){p}")
     if paper:
-        d = {m: s["distance"][m]["mean"] for m in METHODS}
+        d = {m: s["distance"][m]["mean"] for m in PAPER_METHODS}
         out.append("  ours - paper (mean distance to CALI): " + ", ".join(
-            f"{m} {d[m] - PAPER['table3']['CALI-' + m][0]:+.3f}" for m in METHODS))
+            f"{m} {d[m] - PAPER['table3']['CALI-' + m][0]:+.3f}" for m in PAPER_METHODS))
     if "linked" in doc:
         dl = [r["distance"]["LINKED"] - r["distance"]["SIMU"] for r in doc["pairs"]]
         out.append(f"  LINKED - SIMU: mean {np.mean(dl):+.4f} px, better on {sum(d < 0 for d in dl)} of {len(dl)} "

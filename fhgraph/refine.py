@@ -30,6 +30,7 @@ from .geometry import dlt_homography, eight_point, left_null_vector, normalize_m
 from .geometry.degeneracy import design_rank, group_line_distances, is_collinear
 from .geometry.frames import Frame
 from .geometry.linear import plane_parallax_F
+from .geometry.relief import estimate_relief, relief_directions, relief_whitening
 from .graph.keys import Keys
 from .graph.models import PairModel, SingleHomography, model_class
 from .graph.noise import ResidualNoise
@@ -46,6 +47,11 @@ __all__ = ["METHODS", "PARAMETERIZATIONS", "estimate_labelled", "estimate_homogr
 #: the estimation methods of :func:`fhgraph.estimate` (the paper's SIMU, LM and NORM)
 METHODS = ("joint", "separate", "linear")
 PARAMETERIZATIONS = ("reduced", "full")
+
+#: relief="estimate": the F(n, n) test level at which a plane is called not flat (a flat plane keeps
+#: tau_k = 0 with this probability), and the most rounds of re-estimating tau_k and solving again
+RELIEF_LEVEL = 0.99
+_RELIEF_ROUNDS = 4
 
 #: a solve that takes more iterations than this is restarted from its end (see _refine), at most
 #: _MAX_RESTARTS times; well-conditioned problems take 3-6 iterations
@@ -147,6 +153,35 @@ def _check_robust(robust, method: str):
     return robust
 
 
+def _check_relief(relief, method: str, ids: list):
+    """None (the paper's model: no relief anywhere), "estimate", or {plane id: tau_k px} (> 0 only)."""
+    def number(v, name):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v) \
+                or v < 0:
+            raise ValueError(f"{name}: expected a finite number of pixels >= 0, 'estimate' or a dict plane id -> "
+                             f"pixels, got {chk.plain(v)!r}")
+        return float(v)
+
+    if isinstance(relief, str):
+        if relief != "estimate":
+            raise ValueError(f"relief: expected a number of pixels >= 0, 'estimate' or a dict plane id -> pixels, "
+                             f"got {relief!r}")
+        out = "estimate"
+    elif isinstance(relief, dict):
+        unknown = sorted(set(relief) - set(ids), key=repr)
+        if unknown:
+            raise ValueError(f"relief: plane(s) {unknown} are not among the labelled planes {ids}")
+        out = {int(k): number(v, f"relief[{k!r}]") for k, v in relief.items()}
+        out = {k: v for k, v in out.items() if v > 0} or None
+    else:
+        tau = number(relief, "relief")
+        out = {pid: tau for pid in ids} if tau > 0 else None
+    if out is not None and method != "joint":
+        raise ValueError(f"relief: only the joint model has plane relief (method={method!r}); use relief=0.0 "
+                         "or method='joint'")
+    return out
+
+
 def _parse_initial(initial, ids):
     """(F or None, {plane id: H}) from a warm start dict or a previous result."""
     if initial is None:
@@ -188,19 +223,21 @@ class _Inputs:
     options: SolverOptions
     priors: tuple
     robust: RobustLoss | None
+    relief: object  # None, "estimate" or {plane id: tau_k px}
     F0: np.ndarray | None  # warm start
     H0: dict
 
 
-def _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust) -> _Inputs:
+def _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust, relief) -> _Inputs:
     labels = chk.check_labels(labels, len(x1))
     _, ids = _check_planes(x1, x2, labels, sigma)
     model = None if method == "linear" else model_class(method, parameterization)
     _check_determined(x1, x2, labels, ids, model or model_class("separate"))
     priors = _check_priors(priors, method)
     robust = _check_robust(robust, method)
+    relief = _check_relief(relief, method, ids)
     F0, H0 = _parse_initial(initial, ids)
-    return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, F0, H0)
+    return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, relief, F0, H0)
 
 
 # -- 2. initialize -----------------------------------------------------------------------------------
@@ -258,6 +295,7 @@ class _Refined:
     iterations: int
     history: list  # GTSAM errors of every run, initial first
     sigma: float  # pixels
+    relief: dict  # plane id -> tau_k px (joint models), {} otherwise
 
 
 def _weights(problem: PairProblem, values, robust: RobustLoss) -> dict:
@@ -305,6 +343,44 @@ def _irls(problem: PairProblem, out: SolveOutput, robust: RobustLoss, options) -
     return problem, out, its
 
 
+def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs) -> tuple[PairProblem, SolveOutput, int, dict]:
+    """Plane relief (:mod:`fhgraph.geometry.relief`): each plane's residual rows whitened by
+    I - c u u^T along its relief directions u, re-estimated at each solution ("estimate": tau_k by
+    variance components at RELIEF_LEVEL; a number: tau_k given, against the noise sigma or, with
+    sigma="estimate", the plane's own across scale) and solved again, until the whitening settles
+    (largest change below 1e-3) or _RELIEF_ROUNDS solves."""
+    data, s = problem.data, problem.frame.s
+    masks = data.masks()[1]
+    applied = {pid: 0.0 for pid in c.ids}  # the tau_k of the whitening in the problem
+    its = 0
+    for round_ in range(_RELIEF_ROUNDS + 1):
+        params = problem.read(out.values)
+        Fn, Hn = problem.FH(params)
+        R = problem.model.plane_residuals(problem.terms(), params)
+        W, taus = {}, {}
+        for k, pid in enumerate(c.ids):
+            u = relief_directions(Fn, Hn[k], data.x1[masks[k]], data.x2[masks[k]])
+            if c.relief == "estimate":
+                est = estimate_relief(R[k], u, RELIEF_LEVEL)
+                ratio2, taus[pid] = est.ratio2, float(np.sqrt(est.tau2)) / s
+            else:
+                tau = c.relief.get(pid, 0.0)
+                noise2 = estimate_relief(R[k], u, RELIEF_LEVEL).s2 / s**2 if c.sigma == "estimate" else c.sigma**2
+                ratio2, taus[pid] = (tau * tau / noise2 if noise2 > 0 else 0.0), tau
+            if ratio2 > 0:
+                W[k] = relief_whitening(u, ratio2)
+        old = problem.noise.whitening
+        if W.keys() == old.keys() and all(np.abs(W[k] - old[k]).max() < 1e-3 for k in W):
+            break  # settled (or flat everywhere: the paper's model, no extra solve)
+        if round_ == _RELIEF_ROUNDS:
+            break
+        problem = problem.replace(noise=problem.noise.with_whitening(W))
+        applied = taus
+        out = solve(problem.graph(), out.values, c.options)
+        its += out.iterations
+    return problem, out, its, applied
+
+
 def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
     values0 = problem.values(params0)
     if c.robust is not None:  # the first solve is already weighted, at the initial values
@@ -313,16 +389,21 @@ def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
     if c.robust is not None:
         problem, out, its = _irls(problem, out, c.robust, c.options)
         iterations += its
+    relief = {pid: 0.0 for pid in c.ids} if not problem.model.independent else {}
+    if c.relief is not None:
+        problem, out, its, relief = _relief(problem, out, c)
+        iterations += its
     sigma = c.sigma
     if sigma == "estimate":
         s = problem.frame.s
-        sigma_n, groups = problem.model.sigma_estimate(problem.distances(problem.read(out.values)), c.ids)
+        sigma_n, groups = problem.model.sigma_estimate(problem.distances(problem.read(out.values), whitened=True),
+                                                       c.ids)
         sigma = sigma_n / s
         problem = problem.replace(noise=problem.noise.scaled(sigma * s, groups))
         if c.priors:  # the balance of data and priors depends on sigma: solve again from here
             out = solve(problem.graph(), out.values, c.options)
             iterations += out.iterations
-    return _Refined(problem, out, iterations, history, sigma)
+    return _Refined(problem, out, iterations, history, sigma, relief)
 
 
 # -- 4. result ---------------------------------------------------------------------------------------
@@ -354,7 +435,7 @@ def _result(c: _Inputs, params0: dict, ref: _Refined) -> TwoViewResult:
         status=out.status, iterations=ref.iterations, initial_cost=initial_cost, final_cost=final_cost,
         cost_history=[2.0 * e * sigma_used**2 for e in ref.history], method=problem.model.method,
         parameterization=problem.model.parameterization, sigma=ref.sigma, prior_cost=prior_cost,
-        robust_cost=robust_cost, _state=Solution(problem, final))
+        robust_cost=robust_cost, relief=ref.relief, _state=Solution(problem, final))
 
 
 def _linear_result(c: _Inputs, F, Hs) -> TwoViewResult:
@@ -363,14 +444,14 @@ def _linear_result(c: _Inputs, F, Hs) -> TwoViewResult:
         F=F, H=dict(zip(c.ids, Hs)), e2=normalize_vector(left_null_vector(F)), labels=c.labels,
         inliers=np.ones(len(c.x1), bool), residuals=residuals, status=Status.LINEAR, iterations=0,
         initial_cost=cost, final_cost=cost, cost_history=[cost], method="linear", parameterization="reduced",
-        sigma=1.0 if c.sigma == "estimate" else c.sigma, _state=None)
+        sigma=1.0 if c.sigma == "estimate" else c.sigma, relief={}, _state=None)
 
 
 def estimate_labelled(x1, x2, labels, *, method: str, sigma, parameterization: str, initial=None,
-                      options: SolverOptions, priors=None, robust=None) -> TwoViewResult:
+                      options: SolverOptions, priors=None, robust=None, relief=0.0) -> TwoViewResult:
     """``fhgraph.estimate`` with labels given, for checked (N, 2) pixel points, a valid method,
     parameterization and sigma (pixels or "estimate") and solver options (see :func:`fhgraph.estimate`)."""
-    c = _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust)
+    c = _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust, relief)
     F0, Hs = _linear_estimates(c)
     if c.model is None:
         return _linear_result(c, F0, Hs)

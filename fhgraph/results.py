@@ -82,6 +82,9 @@ class TwoViewResult(_ResultBase):
             residuals times sigma^2, pixels squared), reported apart from final_cost.
         robust_cost: with a robust loss, sum_i rho(residuals_i), pixels squared (0 without one).
         method, parameterization, sigma: as estimated (sigma in pixels).
+        relief: dict plane id -> tau_k, pixels: the relief of each plane that the joint estimate
+            modelled (0 = flat, the paper's model; :mod:`fhgraph.geometry.relief`); {} for the
+            separate and linear methods.
     """
 
     F: np.ndarray
@@ -100,6 +103,7 @@ class TwoViewResult(_ResultBase):
     sigma: float
     prior_cost: float = 0.0
     robust_cost: float = 0.0
+    relief: dict = field(default_factory=dict)
     _state: object = field(default=None, repr=False, compare=False)
 
     # -- uncertainty (first order, from gtsam.Marginals; see fhgraph.uncertainty) -----------------
@@ -144,6 +148,7 @@ class TwoViewResult(_ResultBase):
             "cost_history": [float(c) for c in self.cost_history],
             "prior_cost": float(self.prior_cost),
             "robust_cost": float(self.robust_cost),
+            "relief": {str(k): float(v) for k, v in self.relief.items()},
             "method": self.method,
             "parameterization": self.parameterization,
             "sigma": float(self.sigma),

@@ -11,7 +11,11 @@ The concrete protocol used by fhgraph's checks:
 * ``off_plane_points`` points uniform in [-3, 3]^3;
 * every point at least 1 unit in front of both cameras (scenes are redrawn until this holds);
 * one focal length for both cameras (principal point 0) such that all points fall in [-256, 256]^2;
-* i.i.d. N(0, sigma^2) noise on both coordinates of every point in both images.
+* i.i.d. N(0, sigma^2) noise on both coordinates of every point in both images;
+* with ``relief`` > 0, each plane's points are moved off their plane along its normal by N(0, d_k^2),
+  d_k chosen so that the RMS Sampson distance (15) of the noise-free points to the plane's
+  homography is ``relief`` pixels (the relief tau_k of :mod:`fhgraph.geometry.relief`); ``H`` stays
+  the homography of the plane itself.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ._checks import as_rng
-from .geometry import fundamental_from_cameras, homography_from_plane, project
+from .geometry import fundamental_from_cameras, homography_from_plane, project, sampson_H
 
 __all__ = ["Scene", "SequenceScene", "simulate", "simulate_sequence"]
 
@@ -110,6 +114,7 @@ def simulate(
     points_per_plane: int = 20,
     off_plane_points: int = 20,
     motion: str = "general",
+    relief: float = 0.0,
     rng=None,
 ) -> Scene:
     """Draw a scene of ``n_planes`` planes (see the module docstring for the protocol).
@@ -121,6 +126,8 @@ def simulate(
         off_plane_points: points on no plane (uniform in [-3, 3]^3).
         motion: "general" or "sideways" (camera 2 translated along camera 1's x axis: epipole at
             infinity).
+        relief: RMS distance, pixels, of each plane's noise-free matches from its homography (points
+            displaced in depth along the plane normal; 0 = flat planes, the paper's protocol).
         rng: numpy Generator, seed or None.
     """
     if motion not in ("general", "sideways"):
@@ -131,6 +138,9 @@ def simulate(
             raise ValueError(f"{name}: expected a non-negative integer, got {val!r}")
     if not np.isfinite(sigma) or sigma < 0:
         raise ValueError(f"sigma: expected a finite non-negative number of pixels, got {sigma!r}")
+    if isinstance(relief, bool) or not isinstance(relief, (int, float, np.integer, np.floating)) or \
+            not np.isfinite(relief) or relief < 0:
+        raise ValueError(f"relief: expected a finite non-negative number of pixels, got {relief!r}")
     rng = as_rng(rng)
     for _ in range(10_000):
         C1 = 10.0 * _unit(rng)
@@ -161,6 +171,23 @@ def simulate(
     x1t, x2t = project(P1, X), project(P2, X)
     F = fundamental_from_cameras(P1, P2)
     H = {k: homography_from_plane(P1, P2, pi) for k, pi in planes.items()}
+    if relief > 0:
+        X = X.copy()
+        for k, pi in planes.items():
+            m = labels == k
+            d = rng.standard_normal(int(m.sum()))
+            n = pi[:3]
+
+            def rms(scale):
+                Y = X[m] + scale * d[:, None] * n
+                return float(np.sqrt(np.mean(sampson_H(H[k], project(P1, Y), project(P2, Y)))))
+
+            # the Sampson distance is linear in a small displacement: scale a small probe to the target
+            probe = 1e-4 * max(float(np.ptp(X[m], axis=0).max()), 1e-12)
+            scale = probe * relief / rms(probe)
+            scale *= relief / rms(scale)  # one more step for the slight nonlinearity
+            X[m] = X[m] + scale * d[:, None] * n
+        x1t, x2t = project(P1, X), project(P2, X)
     return Scene(
         x1=x1t + sigma * rng.standard_normal(x1t.shape),
         x2=x2t + sigma * rng.standard_normal(x2t.shape),

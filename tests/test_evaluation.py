@@ -21,7 +21,7 @@ def test_corridor_pairs_layout_and_order_of_methods(corridor_doc):
     assert doc["dataset"] == "bt" and doc["image_size"] == [512, 512] and len(doc["view_names"]) == 11
     rec = doc["pairs"][0]
     assert rec["views"] == [3, 4] and rec["points"] == 350 == len(rec["tracks"]) == len(rec["labels"])
-    assert set(rec["F"]) == {"CALI", "SIMU", "LM", "NORM"} and set(rec["H"]) == {"SIMU", "LM", "NORM"}
+    assert set(rec["F"]) == {"CALI", "SIMU", "LM", "NORM", "RELIEF"} and set(rec["H"]) == {"SIMU", "LM", "NORM", "RELIEF"}
     assert sum(rec["plane_points"].values()) == sum(1 for v in rec["labels"] if v >= 0)
     for r in doc["pairs"]:
         assert set(r["h_error"]["SIMU"]) == set(r["plane_points"])

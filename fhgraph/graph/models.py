@@ -131,21 +131,30 @@ class PairModel:
         """The gauge prior (one row per gauge freedom) anchored at the parameter set ``gauge``."""
         raise NotImplementedError
 
-    def distances(self, terms: dict, params: dict) -> dict:
-        """Per residual group, the (N_g,) Sampson distances (normalized frame) at a parameter set."""
-        Fn, Hn = self.FH(params)
+    def plane_residuals(self, terms: dict, params: dict) -> dict:
+        """Per plane position k, the (2, N_k) homography residual rows r of (15) (normalized frame,
+        not whitened) at a parameter set."""
+        _, Hn = self.FH(params)
         out = {}
         for key, term in terms.items():
             if key == "planes":
                 for ks, group in term:
                     r = group.residuals(np.array([Hn[k] for k in ks]))
-                    d = np.hypot(r[0], r[1])
-                    out.update({k: d[sl] for k, sl in zip(ks, group.slices)})
-            elif key in ("off", "all"):
-                out[key] = np.abs(term.residuals(Fn))
-            else:
-                r = term.residuals(Hn[key])
-                out[key] = np.hypot(r[0], r[1])
+                    out.update({k: r[:, sl] for k, sl in zip(ks, group.slices)})
+            elif key not in ("off", "all"):
+                out[key] = term.residuals(Hn[key])
+        return out
+
+    def distances(self, terms: dict, params: dict) -> dict:
+        """Per residual group, the (N_g,) Sampson distances (normalized frame) at a parameter set."""
+        out = {}
+        if "off" in terms or "all" in terms:
+            Fn, _ = self.FH(params)
+            for key in ("off", "all"):
+                if key in terms:
+                    out[key] = np.abs(terms[key].residuals(Fn))
+        for k, r in self.plane_residuals(terms, params).items():
+            out[k] = np.hypot(r[0], r[1])
         return out
 
     def sigma_estimate(self, distances: dict, plane_ids: list) -> tuple[float, dict]:

@@ -60,6 +60,10 @@ class ResidualNoise:
         """The same noise with new per-point weights."""
         return ResidualNoise(self.sigma, self.group_sigma, dict(weights), self.whitening)
 
+    def with_whitening(self, whitening: dict) -> ResidualNoise:
+        """The same noise with new per-point whitening (plane position -> (N_k, 2, 2))."""
+        return ResidualNoise(self.sigma, self.group_sigma, self.weights, dict(whitening))
+
     def point_matrices(self, group, n: int):
         """Per-point (n, 2, 2) matrices combining the group's weights and whitening, or None when
         neither is set, or (n,) weights alone when only weights are set."""

@@ -133,9 +133,16 @@ class PairProblem:
         """(F, [H_k]) in the normalized frame (F None for a model without F)."""
         return self.model.FH(params)
 
-    def distances(self, params: dict) -> dict:
-        """Per residual group, the (N_g,) Sampson distances (normalized frame) at a parameter set."""
-        return self.model.distances(self.terms(), params)
+    def distances(self, params: dict, whitened: bool = False) -> dict:
+        """Per residual group, the (N_g,) Sampson distances (normalized frame) at a parameter set;
+        with ``whitened``, those of the plane groups after their noise's per-point whitening."""
+        d = self.model.distances(self.terms(), params)
+        if whitened and self.noise.whitening:
+            for k, r in self.model.plane_residuals(self.terms(), params).items():
+                W = self.noise.whitening_of(k)
+                if W is not None:
+                    d[k] = np.linalg.norm(np.einsum("iab,bi->ia", W, r), axis=1)
+        return d
 
     def point_distances(self, params: dict) -> np.ndarray:
         """Per point (N,), in the normalized frame, the Sampson distance of the term it contributes

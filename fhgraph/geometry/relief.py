@@ -1,0 +1,155 @@
+"""The relief of a plane that is not flat: its direction in the Sampson residual (15) and its variance.
+
+Model. A point on plane k is x2 = H_k x1 plus noise plus a parallax displacement (plane + parallax,
+H&Z Sec. 13.3): the match (x1, x2), a point of the 4-dimensional joint image space, leaves the
+2-dimensional variety of H_k but stays on the 3-dimensional variety of F (a point off the plane is
+still on its epipolar lines). To first order such displacements are the moves of x1 along its
+epipolar line l1 = F^T x2 and of x2 along l2 = F x1 (directions D1 = (d1, 0), D2 = (0, d2) in the
+joint space; either keeps x2^T F x1 = 0).
+
+The homography Sampson error (15) of a point is |r|^2 with r = L^-1 eps, eps the two rows of
+[x2]_x H x1, J = d eps / d(x1, x2) and L L^T = J J^T (:class:`fhgraph.geometry.sampson.HomographyTerm`;
+rows of L^-1 J are orthonormal, so r is the displacement of the match from the H-variety in pixels).
+A displacement D of the match moves r by L^-1 J D. J vanishes on the H-variety's tangent, and the
+F-variety's tangent is that plus one direction, so L^-1 J D1 and L^-1 J D2 are parallel: both give
+one unit vector u in the plane of r, the **relief direction** (:func:`relief_directions`: the
+dominant direction of the two, which also holds where noise makes them slightly non-parallel). The
+component of r along u is what a plane's relief can produce; the component across u (n = u rotated
+by 90 degrees) can only come from noise or from a wrong F - it is the point's epipolar information.
+
+With isotropic noise sigma on all four coordinates and a relief displacement of variance tau_k^2
+(pixels^2, the squared distance of the noise-free match from the H-variety, measured in the joint
+space), r has covariance
+
+    C = sigma^2 I + tau_k^2 u u^T,
+
+so tau_k is the RMS Sampson distance (15) of plane k's noise-free points to their own homography,
+tau_k = 0 is the paper's model, and tau_k -> infinity leaves each plane point only its across
+component: one epipolar constraint, as the separate F has. The model does not depend on which view
+is called 1: the joint-space metric, both epipolar directions and the Sampson distance to the
+H-variety are the same for (x1, x2, H) and (x2, x1, H^-1) to first order. Whitening r by
+C^-1/2 sigma = I - c u u^T with c = 1 - 1 / sqrt(1 + tau^2 / sigma^2) (:func:`relief_whitening`)
+leaves the across component at the noise level and scales the along component down.
+
+Estimation (:func:`estimate_relief`, variance components). For a plane's points, the along
+components b_i = u_i^T r_i and across components a_i = n_i^T r_i are independent with variances
+s^2 + tau^2 and s^2 (s the plane's noise level). At a fitted model the plane's own parameters v_k
+(3 of them: changing v_k moves H x1 along its epipolar line) absorb 3 along components, so under a
+flat plane (tau = 0) (sum b^2 / (n - 3)) / (sum a^2 / n) follows the F(n - 3, n) distribution (to
+first order, for Gaussian noise; F's parameters are shared by all points and take a negligible
+share of one plane's across components). tau_k is kept at 0 unless that ratio exceeds the F
+quantile at ``level`` (a flat plane is called flat with probability ``level``); otherwise
+tau^2 = sum b^2 / (n - 3) - sum a^2 / n and s^2 = sum a^2 / n (the method of moments). Gross errors
+(a wrong match labelled on the plane) are left out first: points whose (a / s_a)^2 + (b / s_b)^2
+exceeds chi2_2(0.999), s_a and s_b the robust scales 1.4826 median |a| and 1.4826 median |b|. Using
+the plane's own across scale s (not the sigma passed by the user) makes the test and the ratio
+tau / s independent of a misstated sigma.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["relief_directions", "relief_components", "relief_whitening", "estimate_relief", "ReliefEstimate"]
+
+#: chi2_2(0.999): the bound of the gross-error trim
+_TRIM = -2.0 * math.log(1e-3)
+
+
+def relief_directions(F: np.ndarray, H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """(N, 2) unit relief directions u_i in the residual plane of the homography Sampson error (15)
+    of H at the (N, 2) matches x1, x2 (any one frame, F and H in that frame); see the module
+    docstring. The sign of u_i is arbitrary."""
+    n = len(x1)
+    X1 = np.column_stack([x1, np.ones(n)])
+    X2 = np.column_stack([x2, np.ones(n)])
+    u, v = x2[:, 0], x2[:, 1]
+    h3 = X1 @ H[2]
+    p = v[:, None] * H[2, :2] - H[1, :2]  # J row 0: (p1, p2, 0, h3)
+    q = H[0, :2] - u[:, None] * H[2, :2]  # J row 1: (q1, q2, -h3, 0)
+    a = np.einsum("ij,ij->i", p, p) + h3 * h3
+    b = np.einsum("ij,ij->i", p, q)
+    c = np.einsum("ij,ij->i", q, q) + h3 * h3
+    ba = b / a
+    sa, sd = np.sqrt(a), np.sqrt(c - b * ba)
+
+    def unit_dirs(lines):
+        d = np.column_stack([lines[:, 1], -lines[:, 0]])
+        return d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
+
+    d1 = unit_dirs(X2 @ F)  # along l1 = F^T x2 in view 1
+    d2 = unit_dirs(X1 @ F.T)  # along l2 = F x1 in view 2
+    out = []
+    for g0, g1 in ((np.einsum("ij,ij->i", p, d1), np.einsum("ij,ij->i", q, d1)),  # J (d1, 0)
+                   (h3 * d2[:, 1], -h3 * d2[:, 0])):  # J (0, d2)
+        out.append(np.column_stack([g0 / sa, (g1 - ba * g0) / sd]))  # L^-1 J D
+    S = out[0][:, :, None] * out[0][:, None, :] + out[1][:, :, None] * out[1][:, None, :]
+    # dominant eigenvector of the 2x2 S = [[s00, s01], [s01, s11]]
+    theta = 0.5 * np.arctan2(2.0 * S[:, 0, 1], S[:, 0, 0] - S[:, 1, 1])
+    return np.column_stack([np.cos(theta), np.sin(theta)])
+
+
+def relief_components(r: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(along b (N,), across a (N,)) of (2, N) residual rows r for (N, 2) relief directions u."""
+    b = u[:, 0] * r[0] + u[:, 1] * r[1]
+    a = u[:, 0] * r[1] - u[:, 1] * r[0]
+    return b, a
+
+
+def relief_whitening(u: np.ndarray, ratio2: float) -> np.ndarray:
+    """(N, 2, 2) matrices I - c u_i u_i^T, c = 1 - 1 / sqrt(1 + ratio2), ratio2 = tau^2 / sigma^2:
+    sigma C_i^-1/2 for C_i = sigma^2 I + tau^2 u_i u_i^T (applied to the residual rows r_i)."""
+    c = 1.0 - 1.0 / math.sqrt(1.0 + float(ratio2))
+    return np.eye(2)[None] - c * (u[:, :, None] * u[:, None, :])
+
+
+class ReliefEstimate:
+    """The outcome of :func:`estimate_relief` for one plane (units of the residuals given).
+
+    tau2: the relief variance (0 when not significant); s2: the plane's noise variance (mean of the
+    squared across components of the kept points); ratio2 = tau2 / s2; statistic: sum b^2 / sum a^2;
+    threshold: the F(n, n) quantile it was compared with; kept: how many points entered (after the
+    gross-error trim)."""
+
+    __slots__ = ("tau2", "s2", "statistic", "threshold", "kept")
+
+    def __init__(self, tau2, s2, statistic, threshold, kept):
+        self.tau2, self.s2, self.statistic, self.threshold, self.kept = tau2, s2, statistic, threshold, kept
+
+    @property
+    def ratio2(self) -> float:
+        return self.tau2 / self.s2 if self.s2 > 0 else 0.0
+
+    def __repr__(self):
+        return (f"ReliefEstimate(tau2={self.tau2:.4g}, s2={self.s2:.4g}, statistic={self.statistic:.4g}, "
+                f"threshold={self.threshold:.4g}, kept={self.kept})")
+
+
+def _f_quantile(level: float, n1: int, n2: int) -> float:
+    from scipy.stats import f
+
+    return float(f.ppf(level, n1, n2))
+
+
+def estimate_relief(r: np.ndarray, u: np.ndarray, level: float = 0.99, fitted: int = 3) -> ReliefEstimate:
+    """Variance components of one plane's (2, N) residual rows r with (N, 2) relief directions u
+    at a fitted model (see the module docstring): with n points kept after the gross-error trim and
+    ``fitted`` parameters of the plane acting along the relief directions (v_k of the joint models:
+    3; it moves H x1 along its epipolar line, so it absorbs that many along components), tau^2 > 0
+    only when (sum b^2 / (n - fitted)) / (sum a^2 / n) exceeds the F(n - fitted, n) quantile at
+    ``level``; then tau^2 = sum b^2 / (n - fitted) - sum a^2 / n."""
+    b, a = relief_components(r, u)
+    s_a = 1.4826 * float(np.median(np.abs(a)))
+    s_b = 1.4826 * float(np.median(np.abs(b)))
+    tiny = 1e-300
+    keep = (a / max(s_a, tiny)) ** 2 + (b / max(s_b, tiny)) ** 2 <= _TRIM
+    n = int(keep.sum())
+    if n - fitted < 1:
+        return ReliefEstimate(0.0, float(np.mean(a * a)) if len(a) else 0.0, 1.0, np.inf, n)
+    sa2, sb2 = float(np.sum(a[keep] ** 2)) / n, float(np.sum(b[keep] ** 2)) / (n - fitted)
+    stat = sb2 / sa2 if sa2 > 0 else np.inf
+    thr = _f_quantile(level, n - fitted, n)
+    tau2 = sb2 - sa2 if stat > thr else 0.0
+    return ReliefEstimate(tau2, sa2, stat, thr, n)
