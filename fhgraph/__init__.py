@@ -29,6 +29,7 @@ _EXPORTS = {
     "estimate": ".api",
     "estimate_homography": ".refine",
     "estimate_many": ".batch",
+    "match": ".matching",
     "detect_planes": ".front_end",
     "verify_labels": ".verify",
 }

@@ -128,6 +128,17 @@ class TwoViewResult(_ResultBase):
         """
         return self._solution().marginals()
 
+    def summary(self, covariance: bool = True) -> str:
+        """A dozen readable lines: matches, inliers, outliers, planes and their points, sigma, status,
+        F and e2 (with its 1-sigma ellipse when ``covariance`` and the query succeeds); see
+        :func:`fhgraph.summary.two_view_summary`."""
+        from .summary import two_view_summary
+
+        return two_view_summary(self, covariance=covariance)
+
+    def __repr__(self) -> str:
+        return self.summary()
+
     def to_dict(self) -> dict:
         """JSON-ready dict: matrices as nested lists, plane ids as strings."""
         return {
