@@ -1,4 +1,4 @@
-"""The ``fhgraph`` command line: ``corridor``, ``sequence``, ``estimate`` and ``demo``."""
+"""The ``fhgraph`` command line: ``corridor``, ``sequence``, ``estimate``, ``images`` and ``demo``."""
 
 from __future__ import annotations
 
@@ -261,6 +261,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _ratio_arg(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return value
+
+
 def _int_at_least(minimum: int, what: str):
     def parse(text: str) -> int:
         try:
@@ -278,13 +288,30 @@ _positive_int = _int_at_least(1, "a positive integer")
 _seed_arg = _int_at_least(0, "a non-negative integer")
 
 
+def _result_doc(r, covariance: bool = False) -> dict:
+    """The JSON document of ``fhgraph estimate`` (and ``fhgraph images``): the result, outliers, covariances."""
+    doc = r.to_dict()
+    doc["outliers"] = int((~r.inliers).sum())
+    if covariance:
+        doc["covariance_F"] = r.covariance_F().tolist()
+        doc["covariance_H"] = {str(k): r.covariance_H(k).tolist() for k in r.H}
+        try:
+            doc["covariance_e2"] = r.covariance_e2().tolist()
+        except ValueError:
+            doc["covariance_e2_homogeneous"] = r.covariance_e2(homogeneous=True).tolist()
+    return doc
+
+
 def _estimate(args) -> int:
     import fhgraph
 
     x1, x2, labels = read_matches(args.matches, args.labels)
-    _check_output(args.json, "--json")
+    if args.json:
+        _check_output(args.json, "--json")
     if args.covariance and args.method == "linear":
         raise CLIError("--covariance: the linear method has no covariance; use --method joint or separate")
+    if args.covariance and not args.json:
+        raise CLIError("--covariance: the covariances are written to the --json file; give --json PATH")
     if args.no_planes:
         labels = -np.ones(len(x1), int)
     try:
@@ -292,18 +319,46 @@ def _estimate(args) -> int:
                              rng=args.seed if labels is None else None)
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
-    doc = r.to_dict()
-    doc["outliers"] = int((~r.inliers).sum())
-    if args.covariance:
-        doc["covariance_F"] = r.covariance_F().tolist()
-        doc["covariance_H"] = {str(k): r.covariance_H(k).tolist() for k in r.H}
+    print(r.summary())
+    if args.json:
+        _write_json(_result_doc(r, args.covariance), args.json)
+    return 0
+
+
+def _images(args) -> int:
+    import fhgraph
+
+    if args.json:
+        _check_output(args.json, "--json")
+    if args.plot:
+        _check_output(args.plot, "--plot")
         try:
-            doc["covariance_e2"] = r.covariance_e2().tolist()
-        except ValueError:
-            doc["covariance_e2_homogeneous"] = r.covariance_e2(homogeneous=True).tolist()
-    print(f"{args.method}: {len(x1)} matches, planes {sorted(r.H)}, status {r.status}, "
-          f"final cost {r.final_cost:.4g} px^2")
-    _write_json(doc, args.json)
+            importlib.import_module("matplotlib")
+        except ImportError:
+            raise CLIError("--plot: needs matplotlib (pip install 'fhgraph[plot]')") from None
+    try:
+        m = fhgraph.match(args.image1, args.image2, detector=args.detector, ratio=args.ratio,
+                          max_features=args.max_features)
+    except FileNotFoundError as exc:
+        raise CLIError(str(exc)) from None
+    print(f"{args.detector.upper()} matches (ratio < {args.ratio:g}, mutual nearest neighbours): {len(m.x1)}")
+    if len(m.x1) < 8:
+        raise CLIError(f"only {len(m.x1)} matches between {args.image1} and {args.image2}; F needs at least 8 "
+                       "(are the photos of the same scene? try --ratio 0.9 or --detector sift)")
+    try:
+        r = fhgraph.estimate(m.x1, m.x2, None, sigma=args.sigma, rng=args.seed)
+    except (ValueError, TypeError) as exc:
+        raise CLIError(str(exc)) from None
+    print(r.summary())
+    if args.json:
+        doc = _result_doc(r)
+        doc["matches"] = {"x1": m.x1.tolist(), "x2": m.x2.tolist(), "ratio": m.ratio.tolist(),
+                          "images": [str(args.image1), str(args.image2)], "detector": args.detector}
+        _write_json(doc, args.json)
+    if args.plot:
+        from .plotting import save_matches_picture
+
+        print(f"wrote {save_matches_picture(r, m.x1, m.x2, args.image1, args.image2, args.plot)}")
     return 0
 
 
@@ -367,8 +422,23 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--covariance", action="store_true", help="also write the covariances")
     e.add_argument("--seed", type=_seed_arg, default=0,
                    help="seed of the automatic plane and outlier detection (without --labels or --no-planes)")
-    e.add_argument("--json", metavar="PATH", required=True, help="write the estimate as JSON (required)")
+    e.add_argument("--json", metavar="PATH", help="also write the estimate as JSON")
     e.set_defaults(func=_estimate)
+    im = sub.add_parser("images", help="match two photos, then estimate F, the planes and the outliers")
+    im.add_argument("image1", help="the first photo (any format OpenCV reads)")
+    im.add_argument("image2", help="the second photo")
+    im.add_argument("--sigma", type=_sigma_arg, default="estimate",
+                    help="noise of the matches, px, or 'estimate' (the default: measured from the matches; the "
+                         "best F, while a larger sigma merges planes that are not flat at the matches' noise)")
+    im.add_argument("--detector", choices=["sift", "orb"], default="sift", help="features (default sift)")
+    im.add_argument("--ratio", type=_ratio_arg, default=0.8, help="Lowe's ratio test bound, in (0, 1] (default 0.8)")
+    im.add_argument("--max-features", type=_int_at_least(2, "an integer >= 2"), default=8000,
+                    help="features per image (default 8000)")
+    im.add_argument("--seed", type=_seed_arg, default=0, help="seed of the plane and outlier detection")
+    im.add_argument("--plot", metavar="OUT.png", help="draw the matches coloured by plane, epipolar lines, epipoles")
+    im.add_argument("--json", metavar="PATH", help="write the estimate as JSON (the schema of 'fhgraph estimate', "
+                                                   "plus the matches)")
+    im.set_defaults(func=_images)
     d = sub.add_parser("demo", help="joint vs separate vs linear on a synthetic scene")
     d.add_argument("--planes", type=_positive_int, default=3, help="number of planes (default 3)")
     d.add_argument("--sigma", type=_positive_float, default=1.0, help="noise added to the matches, px (default 1)")

@@ -34,7 +34,8 @@ from .geometry import fundamental_from_cameras, left_null_vector, project
 from .metrics import epipolar_error, transfer_error, zhang_distance
 from .verify import verify_labels
 
-__all__ = ["EvaluationOptions", "evaluate_sequence", "format_tables", "PAPER", "METHODS"]
+__all__ = ["EvaluationOptions", "evaluate_sequence", "format_tables", "plane_points_text", "PAPER", "METHODS",
+           "LEGEND"]
 
 METHODS = {"SIMU": "joint", "LM": "separate", "NORM": "linear"}
 
@@ -50,6 +51,18 @@ PAPER = {
 }
 
 _PAIRS = ("SIMU-LM", "SIMU-NORM", "LM-NORM")
+
+#: What each name in the tables and pictures means (one line each).
+LEGEND = {
+    "CALI": "the F of the calibrated cameras (from the dataset's P matrices): the reference",
+    "SIMU": "F and all plane homographies estimated jointly, compatible by construction (the paper; "
+            "method='joint')",
+    "LM": "F alone by Sampson Levenberg-Marquardt on all points, each H alone on its plane (method='separate')",
+    "NORM": "normalized 8-point F and normalized DLT homographies, closed form (method='linear')",
+    "LINKED": "all pairs in one graph, their homographies linked by composition (ViewGraph)",
+    "eq. (17)": "a homography's transfer error, px: RMS distance of the true x2 to H x1 (true x1)",
+    "eq. (18)": "F's epipolar error, px: RMS distance of the true x2 to the line F x1 and of x1 to F^T x2",
+}
 
 
 @dataclass(frozen=True)
@@ -251,34 +264,59 @@ def _names(doc):
     return list(METHODS) + (["LINKED"] if "linked" in doc else [])
 
 
+def _distance_rows(doc) -> list[str]:
+    """Rows of the distance tables: each method against CALI, then the pairs of methods."""
+    return [f"CALI-{m}" for m in _names(doc)] + list(_PAIRS)
+
+
 def _fmt(x, w=8):
     return f"{x:{w}.4f}" if x is not None else " " * (w - 3) + "n/a"
 
 
+def plane_points_text(counts: dict) -> str:
+    """{"0": 53, "1": 41} as "plane 0: 53, plane 1: 41 points" ("none" when empty)."""
+    if not counts:
+        return "none"
+    return ", ".join(f"plane {k}: {n}" for k, n in counts.items()) + " points"
+
+
+def _legend_lines(doc) -> list[str]:
+    names = ["CALI"] + _names(doc) + ["eq. (17)", "eq. (18)"]
+    w = max(len(n) for n in names)
+    return ["What the names mean:"] + [f"  {n:{w}s}  {LEGEND[n]}" for n in names]
+
+
 def format_tables(doc: dict, pair=(3, 4), paper: bool = True) -> str:
-    """Tables II, III and H as text, each beside the paper's numbers where it has them."""
-    out = []
+    """Tables II, III and H as text, each beside the paper's numbers where it has them.
+
+    The rows come from the methods in ``doc`` (:data:`METHODS`, plus LINKED when present) and the
+    legend lines from :data:`LEGEND`: a new method is a new entry there, not new table code.
+    """
+    out = _legend_lines(doc) + [""]
     rec = next((r for r in doc["pairs"] if tuple(r["views"]) == tuple(pair)), None)
     show_paper = paper and tuple(pair) == PAPER["pair"]
+    rows = _distance_rows(doc)
     if rec is None:
         out.append(f"Table II: pair {pair} was not evaluated")
     else:
-        out.append(f"Table II - views {pair[0]}-{pair[1]} ({rec['points']} points; plane points "
-                   f"{rec['plane_points']}): Zhang distance, px" + ("   [paper]" if show_paper else ""))
-        for key in ("CALI-SIMU", "CALI-LM", "CALI-NORM", *_PAIRS) + (("CALI-LINKED",) if "linked" in doc else ()):
+        on = sum(rec["plane_points"].values())
+        out.append(f"Table II - views {pair[0]}-{pair[1]}, {rec['points']} points, {on} on "
+                   f"{len(rec['plane_points'])} planes: Zhang distance, px" + ("   [paper]" if show_paper else ""))
+        out.append(f"  ({plane_points_text(rec['plane_points'])})")
+        for key in rows:
             a, b = key.split("-")
             v = rec["distance"].get(b) if a == "CALI" else rec["pairwise"][key]
             p = f"   [{PAPER['table2'][key]:.4f}]" if show_paper and key in PAPER["table2"] else ""
             out.append(f"  {key:10s} {_fmt(v)}{p}")
-        out.append("  epipole error, px" + ("   [paper]" if show_paper else ""))
+        out.append("  epipole error (distance to CALI's epipole in view 2), px" + ("   [paper]" if show_paper else ""))
         for m in _names(doc):
-            p = f"   [{PAPER['table2_epipole'][m]:.4f}]" if show_paper and m in METHODS else ""
+            p = f"   [{PAPER['table2_epipole'][m]:.4f}]" if show_paper and m in PAPER["table2_epipole"] else ""
             out.append(f"  {m:10s} {_fmt(rec['epipole_error'].get(m))}{p}")
     s = doc["summary"]
     n = len(doc["pairs"])
     out.append("")
     out.append(f"Table III - mean (variance) over {n} pairs: Zhang distance, px" + ("   [paper]" if paper else ""))
-    for key in ("CALI-SIMU", "CALI-LM", "CALI-NORM", *_PAIRS) + (("CALI-LINKED",) if "linked" in doc else ()):
+    for key in rows:
         a, b = key.split("-")
         st = s["distance"][b] if a == "CALI" else s["pairwise"][key]
         p = "   [{:.4f} ({:.4f})]".format(*PAPER["table3"][key]) if paper and key in PAPER["table3"] else ""
@@ -286,7 +324,7 @@ def format_tables(doc: dict, pair=(3, 4), paper: bool = True) -> str:
     out.append("  epipole error, px" + ("   [paper]" if paper else ""))
     for m in _names(doc):
         st = s["epipole_error"][m]
-        p = "   [{:.4f} ({:.4f})]".format(*PAPER["table3_epipole"][m]) if paper and m in METHODS else ""
+        p = "   [{:.4f} ({:.4f})]".format(*PAPER["table3_epipole"][m]) if paper and m in PAPER["table3_epipole"] else ""
         out.append(f"  {m:10s} {_fmt(st['mean'])} ({_fmt(st['var'], 7)}){p}")
     if paper:
         d = {m: s["distance"][m]["mean"] for m in METHODS}
@@ -295,7 +333,7 @@ def format_tables(doc: dict, pair=(3, 4), paper: bool = True) -> str:
     if "linked" in doc:
         dl = [r["distance"]["LINKED"] - r["distance"]["SIMU"] for r in doc["pairs"]]
         out.append(f"  LINKED - SIMU: mean {np.mean(dl):+.4f} px, better on {sum(d < 0 for d in dl)} of {len(dl)} "
-                   f"pairs; links {doc['linked']['links']}")
+                   f"pairs; links: {', '.join(map(str, doc['linked']['links']))}")
     out.append("")
     out.append("Table H - eq. (17) of each plane's H on its camera-consistent points, px (mean, median over "
                f"{s['h_error']['SIMU']['n']} plane-pairs)")
@@ -310,5 +348,5 @@ def format_tables(doc: dict, pair=(3, 4), paper: bool = True) -> str:
     if doc.get("skipped"):
         out.append("")
         out.append("skipped (fewer shared points than the minimum): " +
-                   ", ".join(f"{i}-{j} ({n})" for i, j, n in doc["skipped"]))
+                   ", ".join(f"views {i}-{j} ({n} points)" for i, j, n in doc["skipped"]))
     return "\n".join(out)

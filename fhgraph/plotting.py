@@ -1,8 +1,9 @@
-"""Plots of first-order uncertainty in view 2: the epipole's confidence ellipse, epipolar-line bands.
+"""Pictures of estimates: matches on two photos coloured by plane; the epipole's confidence ellipse, epipolar bands.
 
 The numerical helpers (:func:`confidence_ellipse`, :func:`line_covariance`, :func:`line_offset_std`,
 :func:`epipolar_band`) are pure numpy. Only :func:`plot_epipole_uncertainty` needs matplotlib, which
-is imported when it is called (the optional extra ``pip install fhgraph[plot]``).
+is imported when it is called (the optional extra ``pip install fhgraph[plot]``), as for
+:func:`plot_matches` (two photos side by side, matches coloured by plane, epipolar lines, epipoles).
 
 Uncertainty model (Hartley & Zisserman 2nd ed., Sec. 5.2 and 11.4, first-order propagation):
 
@@ -28,9 +29,10 @@ import numpy as np
 
 from ._checks import as_rng, check_pair, check_points, check_probability
 from .detection.thresholds import chi2_quantile
+from .geometry import left_null_vector
 
 __all__ = ["chi2_quantile", "confidence_ellipse", "line_covariance", "line_offset_std", "epipolar_band",
-           "plot_epipole_uncertainty"]
+           "plot_epipole_uncertainty", "plot_matches", "save_matches_picture", "plane_style", "PLANE_COLOURS", "PLANE_MARKERS"]
 
 # The view is widened to show the epipole (and its ellipse) only while it stays within this many
 # image widths/heights; otherwise the epipole is annotated at the border of the image window.
@@ -360,3 +362,193 @@ def plot_epipole_uncertainty(result, x1, x2, *, ax=None, level: float = 0.95, n_
     ax.set_ylabel("y [px] (view 2)")
     ax.legend(fontsize="x-small", loc="best", framealpha=0.8)
     return ax
+
+
+# ---------------------------------------------------------------------------------- matches on photos
+
+#: Kelly's colours of maximum contrast (without white, black and grey, which mark outliers and
+#: points on no plane): 19 qualitative colours; plane i gets colour i % 19 and marker i // 19 % 4.
+PLANE_COLOURS = ("#0067A5", "#F38400", "#008856", "#BE0032", "#875692", "#F3C300", "#A1CAF1", "#E68FAC",
+                 "#882D17", "#8DB600", "#604E97", "#F99379", "#2B3D26", "#DCD300", "#B3446C", "#C2B280",
+                 "#654522", "#E25822", "#F6A600")
+PLANE_MARKERS = ("o", "s", "^", "D")
+
+GID_PLANE = "fhgraph-plane-points"
+GID_MATCH_LINE = "fhgraph-match-line"
+GID_OFF_PLANE = "fhgraph-off-plane-points"
+GID_OUTLIER = "fhgraph-outliers"
+GID_EPIPOLE1 = "fhgraph-epipole-view1"
+
+
+def plane_style(i: int) -> tuple[str, str]:
+    """(colour, marker) of the i-th plane (0, 1, ...): distinct for 4 x 19 = 76 planes."""
+    i = int(i)
+    return PLANE_COLOURS[i % len(PLANE_COLOURS)], PLANE_MARKERS[(i // len(PLANE_COLOURS)) % len(PLANE_MARKERS)]
+
+
+def _outlined(width: float = 2.0):
+    from matplotlib import patheffects
+
+    return [patheffects.withStroke(linewidth=width, foreground="black")]
+
+
+def plot_matches(result, x1, x2, image1, image2, *, ax=None, n_lines: int = 6, level: float = 0.95,
+                 rng=None, title: str | None = None):
+    """Draw two photos side by side with the matches coloured by plane, epipolar lines and the epipole.
+
+    Args:
+        result: a :class:`fhgraph.TwoViewResult` estimated from ``x1, x2`` (its labels and inliers).
+        x1, x2: (N, 2) pixel coordinates in images 1 and 2 (as :func:`fhgraph.match` gives them).
+        image1, image2: paths or arrays (see :func:`fhgraph.matching.load_gray`); shown in grey.
+        ax: matplotlib Axes; a new figure when None.
+        n_lines: epipolar line pairs to draw (F^T x2 in image 1, F x1 in image 2) for matches on planes
+            (or inliers, when there are no planes), drawn at random without replacement.
+        level: probability of the epipole's confidence ellipse (chi-square, 2 dof, of
+            ``result.covariance_e2()``; drawn when that succeeds and the epipole is in image 2).
+        rng: numpy Generator, seed or None (seed 0): which matches get epipolar lines.
+        title: the Axes title; default a one-line count of matches, inliers, planes and outliers.
+
+    Returns:
+        The matplotlib Axes: image 1 at x in [0, W1), image 2 shifted right by W1 (pixel centres at
+        integer coordinates, y down). Planes are in :data:`PLANE_COLOURS` (a line joins each plane
+        match), inliers on no plane are white circles with a black edge, outliers black crosses with a
+        white edge (visible on dark and light images). The legend has one entry per plane (with its
+        point count), one for inliers on no plane, one for outliers, and one each for the epipolar
+        lines and the epipole when they are drawn. Data artists carry the ``GID_*`` gids.
+    """
+    from .matching import load_gray
+
+    x1, x2 = check_pair(x1, x2)
+    level = check_probability(level, "level")
+    if isinstance(n_lines, bool) or not isinstance(n_lines, (int, np.integer)) or n_lines < 0:
+        raise ValueError(f"n_lines: expected a non-negative integer, got {n_lines!r}")
+    labels = np.asarray(result.labels)
+    inliers = np.asarray(result.inliers, dtype=bool)
+    if len(labels) != len(x1):
+        raise ValueError(f"result: estimated from {len(labels)} matches, but x1 and x2 have {len(x1)}")
+    img1, img2 = load_gray(image1, "image1"), load_gray(image2, "image2")
+    (h1, w1), (h2, w2) = img1.shape, img2.shape
+    canvas = np.zeros((max(h1, h2), w1 + w2), np.uint8)
+    canvas[:h1, :w1] = img1
+    canvas[:h2, w1:] = img2
+    shift = np.array([w1, 0.0])
+    rng = as_rng(0 if rng is None else rng)
+
+    plt = _pyplot()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(12, 6.6 * canvas.shape[0] / canvas.shape[1] + 1.2))
+    ax.imshow(canvas, cmap="gray", vmin=0, vmax=255, extent=(-0.5, w1 + w2 - 0.5, canvas.shape[0] - 0.5, -0.5),
+              interpolation="nearest")
+    ax.axvline(w1 - 0.5, color="w", lw=1.0)
+
+    ids = [k for k in result.H]
+    for i, k in enumerate(ids):
+        sel = labels == k
+        col, mk = plane_style(i)
+        a, b = x1[sel], x2[sel] + shift
+        ax.plot(np.vstack([a[:, 0], b[:, 0]]), np.vstack([a[:, 1], b[:, 1]]), "-", color=col, lw=0.6, alpha=0.55,
+                gid=GID_MATCH_LINE)
+        ax.scatter(np.r_[a[:, 0], b[:, 0]], np.r_[a[:, 1], b[:, 1]], s=22, marker=mk, c=col, edgecolors="k",
+                   linewidths=0.5, zorder=4, gid=GID_PLANE, label=f"plane {k} ({int(sel.sum())})")
+    off = inliers & (labels < 0)
+    if off.any():
+        pts = np.vstack([x1[off], x2[off] + shift])
+        ax.scatter(pts[:, 0], pts[:, 1], s=14, marker="o", c="white", edgecolors="k", linewidths=0.7, zorder=3,
+                   gid=GID_OFF_PLANE, label=f"inlier on no plane ({int(off.sum())})")
+    out = ~inliers
+    if out.any():
+        pts = np.vstack([x1[out], x2[out] + shift])
+        ax.scatter(pts[:, 0], pts[:, 1], s=30, marker="X", c="black", edgecolors="white", linewidths=0.7, zorder=3,
+                   gid=GID_OUTLIER, label=f"outlier ({int(out.sum())})")
+
+    F = np.asarray(result.F, dtype=float)
+    pool = np.flatnonzero(labels >= 0) if np.any(labels >= 0) else np.flatnonzero(inliers)
+    chosen = np.sort(rng.choice(pool, size=min(int(n_lines), len(pool)), replace=False)) if len(pool) else []
+    box1 = (-0.5, w1 - 0.5, -0.5, h1 - 0.5)
+    box2 = (-0.5, w2 - 0.5, -0.5, h2 - 0.5)
+    first = True
+    for idx in chosen:
+        k = labels[idx]
+        col = plane_style(ids.index(k))[0] if k >= 0 else "white"
+        for l, box, off_x in ((F.T @ np.append(x2[idx], 1.0), box1, 0.0), (F @ np.append(x1[idx], 1.0), box2, w1)):
+            seg = _clip_line(l, box)
+            if seg is None:
+                continue
+            ax.plot([seg[0][0] + off_x, seg[1][0] + off_x], [seg[0][1], seg[1][1]], "--", color=col, lw=1.3,
+                    zorder=2, gid=GID_LINE, path_effects=_outlined(2.6),
+                    label="epipolar lines" if first else None)
+            first = False
+
+    e2 = np.asarray(result.e2, dtype=float)
+    e1 = left_null_vector(F.T)  # F e1 = 0
+    drawn_e = False
+    if abs(e1[2]) > 1e-12 and box1[0] <= e1[0] / e1[2] <= box1[1] and box1[2] <= e1[1] / e1[2] <= box1[3]:
+        ax.plot([e1[0] / e1[2]], [e1[1] / e1[2]], marker="+", ms=14, mew=2.5, color="crimson", ls="none", zorder=6,
+                gid=GID_EPIPOLE1, path_effects=_outlined(4.0))
+    if abs(e2[2]) > 1e-12:
+        pe = e2[:2] / e2[2]
+        if box2[0] <= pe[0] <= box2[1] and box2[2] <= pe[1] <= box2[3]:
+            try:
+                ell = confidence_ellipse(pe, result.covariance_e2(), level)
+            except ValueError:  # a linear estimate: no covariance
+                ell = None
+            label = "epipoles" + (f", {level:.0%} ellipse of e2" if ell is not None else "")
+            ax.plot([pe[0] + w1], [pe[1]], marker="+", ms=14, mew=2.5, color="crimson", ls="none", zorder=6,
+                    gid=GID_EPIPOLE, path_effects=_outlined(4.0), label=label)
+            if ell is not None:
+                ring = np.vstack([ell, ell[:1]]) + shift
+                ax.plot(ring[:, 0], ring[:, 1], "-", color="crimson", lw=1.5, zorder=6, gid=GID_ELLIPSE,
+                        path_effects=_outlined(3.0))
+            drawn_e = True
+    if title is None:
+        n_on = int(np.sum(labels >= 0))
+        title = (f"{len(x1)} matches: {n_on} on {len(ids)} plane(s), {int(off.sum())} inliers on no plane, "
+                 f"{int(out.sum())} outliers (sigma {result.sigma:.3g} px)")
+        if not drawn_e:
+            title += f"; e2 {_epipole_where(e2)}, outside image 2"
+    ax.set_title(title, fontsize="medium")
+    ax.set_xlim(-0.5, w1 + w2 - 0.5)
+    ax.set_ylim(canvas.shape[0] - 0.5, -0.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"x [px]: image 1 | image 2 (from x = {w1})")
+    ax.set_ylabel("y [px]")
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=min(6, max(1, len(handles))), fontsize="small",
+              framealpha=0.9, markerscale=1.3)
+    return ax
+
+
+def _epipole_where(e) -> str:
+    if abs(e[2]) < 1e-12 * np.linalg.norm(e):
+        return "at infinity"
+    return f"at ({e[0] / e[2]:.0f}, {e[1] / e[2]:.0f}) px"
+
+
+def save_matches_picture(result, x1, x2, image1, image2, path, *, dpi: int = 100, **kwargs):
+    """Draw :func:`plot_matches` on a new figure (no pyplot state, no display needed) and save it.
+
+    Args:
+        result, x1, x2, image1, image2, kwargs: as :func:`plot_matches`.
+        path: the output file; its suffix picks the format (.png, .pdf, .svg, ...); folders are created.
+        dpi: dots per inch (the figure is 12 inches wide).
+
+    Returns:
+        The path written (a :class:`pathlib.Path`).
+    """
+    from pathlib import Path
+
+    _pyplot()  # the ImportError that names the extra
+    from matplotlib.figure import Figure
+
+    from .matching import load_gray
+
+    img1 = load_gray(image1, "image1")
+    img2 = load_gray(image2, "image2")
+    h, w = max(img1.shape[0], img2.shape[0]), img1.shape[1] + img2.shape[1]
+    fig = Figure(figsize=(12, 12 * h / w + 1.6))
+    ax = fig.add_subplot()
+    plot_matches(result, x1, x2, img1, img2, ax=ax, **kwargs)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    return path
