@@ -266,3 +266,52 @@ def test_every_option_has_a_help_text():
     missing = [f"{name} {a.dest}" for name, p in sub.choices.items() for a in p._actions
                if not isinstance(a, argparse._HelpAction) and not a.help]
     assert missing == []
+
+
+# -- fhgraph images ---------------------------------------------------------------------------------
+
+def test_images_on_bundled_corridor_frames(tmp_path, capsys):
+    from fhgraph.datasets import corridor
+
+    seq = corridor()
+    out, pic = tmp_path / "r.json", tmp_path / "pic.png"
+    assert main(["images", str(seq.image_paths[0]), str(seq.image_paths[4]), "--json", str(out),
+                 "--plot", str(pic)]) == 0
+    text = capsys.readouterr().out
+    d = json.loads(out.read_text())
+    n = len(d["labels"])
+    assert f"SIFT matches (ratio < 0.8, mutual nearest neighbours): {n}" in text
+    assert f"{n} matches" in text and f"outliers {d['outliers']}" in text
+    assert np.array(d["F"]).shape == (3, 3) and len(d["H"]) >= 2
+    assert len(d["matches"]["x1"]) == n and d["outliers"] == n - sum(d["inliers"])
+    # the schema of fhgraph estimate --json, plus the matches
+    sc = simulate(2, sigma=0.5, points_per_plane=40, off_plane_points=40, rng=3)
+    write_csv(tmp_path / "m.csv", sc, labels=False)
+    assert main(["estimate", str(tmp_path / "m.csv"), "--json", str(tmp_path / "e.json")]) == 0
+    assert set(json.loads((tmp_path / "e.json").read_text())) | {"matches"} == set(d)
+    assert pic.is_file() and pic.stat().st_size > 10_000
+
+
+def test_images_errors_are_one_line(tmp_path, capsys):
+    from fhgraph.datasets import corridor
+
+    seq = corridor()
+    assert main(["images", str(tmp_path / "nope.png"), str(seq.image_paths[4])]) == 2
+    assert "nope.png" in capsys.readouterr().err
+    blank = tmp_path / "blank.png"
+    import cv2
+
+    cv2.imwrite(str(blank), np.zeros((64, 64), np.uint8))
+    assert main(["images", str(blank), str(seq.image_paths[4])]) == 2
+    assert "only 0 matches" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["images", str(blank), str(blank), "--ratio", "1.5"])
+
+
+def test_estimate_prints_the_summary_without_json(tmp_path, capsys, scene):
+    write_csv(tmp_path / "m.csv", scene)
+    assert main(["estimate", str(tmp_path / "m.csv"), "--labels", "plane", "--sigma", "0.5"]) == 0
+    text = capsys.readouterr().out
+    assert "TwoViewResult: method joint" in text and "plane 0: 40 points, plane 1: 40" in text
+    assert main(["estimate", str(tmp_path / "m.csv"), "--covariance"]) == 2
+    assert "--covariance" in capsys.readouterr().err
