@@ -95,7 +95,7 @@ def test_bad_input_names_the_argument(tmp_path, plane_pair):
 
 
 def test_a_blank_image_gives_no_matches(plane_pair):
-    m = fhgraph.match(plane_pair[0], np.zeros((SIZE, SIZE), np.uint8))
+    m = fhgraph.match(plane_pair[0], np.zeros((SIZE, SIZE), np.uint8), max_features=N_FEATURES)
     assert m.x1.shape == (0, 2) and m.ratio.shape == (0,)
 
 
