@@ -2,7 +2,7 @@
 
 Like GTSAM's ``numerical_derivative.py`` and Theseus' ``check_jacobians``: every variable of the
 factor is perturbed along each direction of its tangent space (``Unit3.retract`` for the epipole,
-plain addition for vectors) and the whitened error is differenced centrally.
+``Rot3.retract`` for rotations, plain addition for vectors) and the whitened error is differenced centrally.
 """
 
 from __future__ import annotations
@@ -13,23 +13,28 @@ import numpy as np
 __all__ = ["numerical_jacobians", "analytic_jacobians", "max_jacobian_error", "matrix_central_difference"]
 
 
+def _manifold(values: gtsam.Values, key: int):
+    """The Unit3 or Rot3 at key, or None for a vector."""
+    for get in (values.atUnit3, values.atRot3):
+        try:
+            return get(key)
+        except RuntimeError:
+            pass
+    return None
+
+
 def _perturbed(values: gtsam.Values, key: int, delta: np.ndarray) -> gtsam.Values:
     out = gtsam.Values(values)
-    try:
-        u = values.atUnit3(key)
-    except RuntimeError:
-        out.update(key, values.atVector(key) + delta)
-    else:
-        out.update(key, u.retract(delta))
+    m = _manifold(values, key)
+    out.update(key, values.atVector(key) + delta if m is None else m.retract(delta))
     return out
 
 
 def _dim(values: gtsam.Values, key: int) -> int:
-    try:
-        values.atUnit3(key)
-        return 2
-    except RuntimeError:
+    m = _manifold(values, key)
+    if m is None:
         return len(values.atVector(key))
+    return 2 if isinstance(m, gtsam.Unit3) else 3
 
 
 def numerical_jacobians(factor, values: gtsam.Values, eps: float = 1e-6) -> np.ndarray:

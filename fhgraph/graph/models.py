@@ -20,6 +20,9 @@ Models (parameter sets in the normalized frame):
 * :class:`Separate` (the paper's LM): ``e``, ``R`` of an F alone (reduced form, no plane), ``h`` list
   of (9,) free H_k, each refined on its own points.
 * :class:`SingleHomography`: ``h`` [(9,)] - one free homography, no F.
+* :class:`Calibrated` (known K1, K2): ``R`` (3, 3) rotation, ``t`` (3,) unit translation, ``n`` list of
+  (3,) plane normals over distance; F = K2^-T [t]_x R K1^-1, H_k = K2 (R + t n_k^T) K1^-1 (K in the
+  normalized frame, T K). :class:`RotationOnly`: ``R`` alone, every point on H = K2 R K1^-1.
 
 A new model (calibrated cameras, say) is one new class here with the same methods; nothing else
 switches on the model's kind.
@@ -30,13 +33,15 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
+from ..geometry import essential as ess
 from ..geometry import parameterization as par
 from ..geometry.sampson import EpipolarTerm, HomographyTerm, HomographyTerms, plane_groups
 from . import factors as fac
 from .keys import Keys
 from .noise import ResidualNoise
 
-__all__ = ["PairModel", "JointModel", "JointReduced", "JointFull", "Separate", "SingleHomography", "model_class"]
+__all__ = ["PairModel", "JointModel", "JointReduced", "JointFull", "Separate", "SingleHomography", "Calibrated",
+           "RotationOnly", "model_class"]
 
 # skew(E_i) for the unit vectors E_i: [b]_x M = sum_i b_i (_GEN[i] @ M)
 _GEN = np.array([par.skew(np.eye(3)[i]) for i in range(3)])
@@ -71,6 +76,11 @@ class PairModel:
     def with_keys(self, keys: Keys) -> PairModel:
         """The same model on other keys (a pair of a linked graph)."""
         return type(self)(keys, self.n_planes, self.j)
+
+    def restart(self, Fn: np.ndarray, Hn: list):
+        """(model, parameter set) re-derived from the current F_n and H_k for a restarted solve, or
+        None when a restart cannot help (the parameterization has no chart to change)."""
+        return type(self).initialize(self.keys, Fn, Hn)
 
     # -- parameters <-> values ---------------------------------------------------------------
     @classmethod
@@ -443,13 +453,244 @@ class SingleHomography(_FreeHomographies, PairModel):
         return float(np.sqrt(np.sum(distances[0] ** 2) / dof)), {}
 
 
+def _as_K(K, name: str) -> np.ndarray:
+    K = np.array(K, dtype=float)
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or abs(np.linalg.det(K)) < 1e-300:
+        raise ValueError(f"{name}: expected a finite invertible (3, 3) matrix, got {K!r}")
+    K.flags.writeable = False
+    return K
+
+
+class Calibrated(PairModel):
+    """Known intrinsics: R (Rot3), t (Unit3), n_k (3-vector) per plane; 5 + 3n parameters and dof.
+
+    F = K2^-T [t]_x R K1^-1 and H_k = K2 (R + t n_k^T) K1^-1 (the conventions of
+    :mod:`fhgraph.geometry.essential`: X2 = R X1 + t, |t| = 1, n_k^T X1 = 1 on plane k in baseline
+    units), with K1, K2 the intrinsics in the pair's normalized frame (T1 K1, T2 K2 of the pixel
+    intrinsics), so F and H_k are those of the normalized frame and the residuals are the Sampson
+    errors (14), (15) of the uncalibrated models. Tangent spaces: R's rotation vector (right
+    perturbation, ``R.retract(w) = R Exp(w)``), t's ``Unit3.basis()``, n_k's coordinates. Unit3 fixes
+    the scale, so there is no gauge freedom. The keys are the joint models': ``keys.R`` holds the
+    rotation, ``keys.e`` the translation direction (the epipole e2 of the calibrated rays), ``keys.v(k)`` n_k.
+    """
+
+    method = "joint"
+    parameterization = "calibrated"
+    calibrated = True
+
+    def __init__(self, keys: Keys, n_planes: int, j: int = 2, *, K1, K2):
+        super().__init__(keys, n_planes, j)
+        self.K1, self.K2 = _as_K(K1, "K1"), _as_K(K2, "K2")
+        self.iK1 = np.linalg.inv(self.K1)
+        self.iK2T = np.linalg.inv(self.K2).T
+
+    def with_keys(self, keys: Keys) -> PairModel:
+        return type(self)(keys, self.n_planes, self.j, K1=self.K1, K2=self.K2)
+
+    def restart(self, Fn, Hn):
+        return None  # R, t, n_k are global coordinates: a restart from the same F, H_k starts where LM ended
+
+    # -- initialization ---------------------------------------------------------------------------
+    @classmethod
+    def initialize(cls, keys, Fn, Hn, *, K1, K2, x1=None, x2=None):
+        """(model, params) from normalized-frame F_n and H_k: E = K2^T F_n K1 projected, the (R, t) of
+        its four decompositions that puts most (N, 2) normalized points x1, x2 in front of both
+        cameras (all four candidates are equal without points: the first is taken), n_k by least
+        squares from H_k given R, t."""
+        E = ess.essential_from_F(Fn, K1, K2)
+        if x1 is None:
+            R, t = ess.decompose_essential(E)[0]
+        else:
+            R, t, _ = ess.select_pose(E, x1, x2, K1, K2)
+        return cls.from_pose(keys, R, t, Hn, K1=K1, K2=K2)
+
+    @classmethod
+    def from_pose(cls, keys, R, t, Hn, *, K1, K2, normals=None):
+        """(model, params) at the pose (R, t), n_k from ``normals`` where given (dict position -> n)
+        and by least squares from H_k otherwise."""
+        normals = normals or {}
+        n = [np.asarray(normals[k], dtype=float) if k in normals else ess.normal_from_H(H, R, t, K1, K2)
+             for k, H in enumerate(Hn)]
+        return cls(keys, len(Hn), K1=K1, K2=K2), {"R": np.asarray(R, dtype=float), "t": _unit(np.asarray(t, float)),
+                                                  "n": n}
+
+    # -- values --------------------------------------------------------------------------------------
+    def values(self, params: dict) -> gtsam.Values:
+        vals = gtsam.Values()
+        vals.insert(self.keys.R, gtsam.Rot3(np.asarray(params["R"], dtype=float)))
+        vals.insert(self.keys.e, gtsam.Unit3(np.asarray(params["t"], dtype=float)))
+        for k, n in enumerate(params["n"]):
+            vals.insert(self.keys.v(k), np.asarray(n, dtype=float))
+        return vals
+
+    def read(self, values: gtsam.Values) -> dict:
+        return {"R": values.atRot3(self.keys.R).matrix(), "t": values.atUnit3(self.keys.e).point3(),
+                "n": [values.atVector(self.keys.v(k)) for k in range(self.n_planes)]}
+
+    def FH(self, params: dict):
+        R, t = np.asarray(params["R"]), np.asarray(params["t"])
+        F = self.iK2T @ par.skew(t) @ R @ self.iK1
+        return F, [self.K2 @ (R + np.outer(t, n)) @ self.iK1 for n in params["n"]]
+
+    def epipole(self, params: dict) -> np.ndarray:
+        """e2 = K2 t (normalized frame, unit): F^T e2 = 0 exactly."""
+        return _unit(self.K2 @ np.asarray(params["t"]))
+
+    def epipole_lin(self, params: dict):
+        """(K2 t (3,), its Jacobian (3, total tangent dims) in the documented order)."""
+        dims = sum(d for *_, d in self.variables(list(range(self.n_planes))))
+        D = np.zeros((3, dims))
+        D[:, 3:5] = self.K2 @ gtsam.Unit3(np.asarray(params["t"], dtype=float)).basis()
+        return self.K2 @ np.asarray(params["t"]), D
+
+    # -- tangent layout ---------------------------------------------------------------------------------
+    def variables(self, plane_ids):
+        return [("R", self.keys.R, 3), ("t", self.keys.e, 2)] + \
+            [(f"n[{pid}]", self.keys.v(k), 3) for k, pid in enumerate(plane_ids)]
+
+    def F_keys(self):
+        return [self.keys.R, self.keys.e]
+
+    def F_dims(self):
+        return (3, 2)
+
+    def H_keys(self, k):
+        return [self.keys.R, self.keys.e, self.keys.v(k)]
+
+    def H_dims(self, k):
+        return (3, 2, 3)
+
+    def F_lin(self, values, jac):
+        R = values.atRot3(self.keys.R).matrix()
+        u = values.atUnit3(self.keys.e)
+        t = u.point3()
+        RiK1 = R @ self.iK1
+        F = self.iK2T @ par.skew(t) @ RiK1
+        if not jac:
+            return F, None
+        Dt = np.empty((5, 9))
+        Dt[:3] = ((self.iK2T @ par.skew(t) @ R) @ _GEN @ self.iK1).reshape(3, 9)  # R Exp(w): dR = R [w]_x
+        Dt[3:] = u.basis().T @ (self.iK2T @ _GEN @ RiK1).reshape(3, 9)  # dt = B d
+        return F, Dt
+
+    def H_lin(self, values, k, jac):
+        R = values.atRot3(self.keys.R).matrix()
+        u = values.atUnit3(self.keys.e)
+        t = u.point3()
+        n = values.atVector(self.keys.v(k))
+        H = self.K2 @ (R + np.outer(t, n)) @ self.iK1
+        if not jac:
+            return H, None
+        Dt = np.empty((8, 9))
+        Dt[:3] = ((self.K2 @ R) @ _GEN @ self.iK1).reshape(3, 9)
+        m = self.iK1.T @ n  # (t n^T) K1^-1 = t m^T
+        Dt[3:5] = ((self.K2 @ u.basis()).T[:, :, None] * m[None, None, :]).reshape(2, 9)
+        Dt[5:] = ((self.K2 @ t)[None, :, None] * self.iK1[:, None, :]).reshape(3, 9)
+        return H, Dt
+
+    # -- factors --------------------------------------------------------------------------------------
+    def terms(self, x1, x2, off, planes):
+        t = {}
+        if off.any():
+            t["off"] = EpipolarTerm(x1[off], x2[off])
+        for k, m in enumerate(planes):
+            t[k] = HomographyTerm(x1[m], x2[m])
+        return t
+
+    def data_factors(self, terms, noise):
+        out = []
+        if "off" in terms:
+            out.append(fac.epipolar_factor(self, terms["off"], noise.sigma_of("off"), noise.weights_of("off")))
+        for k in range(self.n_planes):
+            out.append(fac.homography_factor(self, k, terms[k], noise.sigma_of(k),
+                                             noise.point_matrices(k, len(terms[k]))))
+        return out
+
+    def gauge_factors(self, gauge, sigma, direction=None):
+        return []  # Unit3 t fixes the scale; R, t, n_k have no other freedom
+
+    def sigma_estimate(self, distances, plane_ids):
+        n = len(plane_ids)
+        cost = sum(float(np.sum(r**2)) for r in distances.values())
+        dof = len(distances.get("off", ())) + 2 * sum(len(distances[k]) for k in range(n)) - (5 + 3 * n)
+        if dof <= 0:
+            raise ValueError(f"sigma='estimate': no redundancy ({dof} degrees of freedom); pass sigma in pixels")
+        return float(np.sqrt(cost / dof)), {}
+
+
+class RotationOnly(Calibrated):
+    """Known intrinsics and no translation: every point on H = K2 R K1^-1 (the infinite homography);
+    R (Rot3) alone, 3 parameters, 2N - 3 dof. The problem's data carry one plane (position 0) holding
+    every point."""
+
+    has_F = False
+
+    def __init__(self, keys: Keys, n_planes: int = 1, j: int = 2, *, K1, K2):
+        super().__init__(keys, 1, j, K1=K1, K2=K2)
+
+    @classmethod
+    def initialize(cls, keys, Fn, Hn, *, K1, K2, x1=None, x2=None):
+        """(model, params) from the homography H_n of all points: R the rotation nearest to K2^-1 H K1."""
+        M = np.linalg.inv(K2) @ Hn[0] @ K1
+        M = M / np.cbrt(np.linalg.det(M))
+        return cls(keys, K1=K1, K2=K2), {"R": ess.nearest_rotation(M)}
+
+    def values(self, params):
+        vals = gtsam.Values()
+        vals.insert(self.keys.R, gtsam.Rot3(np.asarray(params["R"], dtype=float)))
+        return vals
+
+    def read(self, values):
+        return {"R": values.atRot3(self.keys.R).matrix()}
+
+    def FH(self, params):
+        return None, [self.K2 @ np.asarray(params["R"]) @ self.iK1]
+
+    def epipole(self, params):
+        return None
+
+    def variables(self, plane_ids):
+        return [("R", self.keys.R, 3)]
+
+    def F_keys(self):
+        return []
+
+    def F_dims(self):
+        return ()
+
+    def F_lin(self, values, jac):
+        return None, None
+
+    def H_keys(self, k):
+        return [self.keys.R]
+
+    def H_dims(self, k):
+        return (3,)
+
+    def H_lin(self, values, k, jac):
+        R = values.atRot3(self.keys.R).matrix()
+        H = self.K2 @ R @ self.iK1
+        return H, (((self.K2 @ R) @ _GEN @ self.iK1).reshape(3, 9) if jac else None)
+
+    def terms(self, x1, x2, off, planes):
+        return {0: HomographyTerm(x1, x2)}
+
+    def sigma_estimate(self, distances, plane_ids):
+        dof = 2 * len(distances[0]) - 3
+        if dof <= 0:
+            raise ValueError("sigma='estimate': no redundancy (2 N - 3 <= 0); pass sigma in pixels")
+        return float(np.sqrt(np.sum(distances[0] ** 2) / dof)), {}
+
+
 _MODELS = {("joint", "reduced"): JointReduced, ("joint", "full"): JointFull, ("separate", "reduced"): Separate,
-           ("separate", "full"): Separate, ("homography", "reduced"): SingleHomography}
+           ("separate", "full"): Separate, ("homography", "reduced"): SingleHomography,
+           ("joint", "calibrated"): Calibrated}
 
 
 def model_class(method: str, parameterization: str = "reduced") -> type[PairModel]:
     """The model class of an estimate (``method`` "joint", "separate" or "homography";
-    ``parameterization`` "reduced" or "full", used by the joint models only)."""
+    ``parameterization`` "reduced" or "full", used by the joint models only; "calibrated" with
+    method "joint": :class:`Calibrated`, which is built with the intrinsics)."""
     try:
         return _MODELS[(method, parameterization)]
     except KeyError:
