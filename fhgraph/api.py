@@ -38,7 +38,7 @@ import numpy as np
 
 from . import _checks as chk
 from .errors import DegenerateError
-from .geometry import sampson_F
+from .geometry import sampson_F, sampson_H
 from .options import SolverOptions, as_options
 from .detection import (
     PlaneDetectionOptions,
@@ -62,7 +62,8 @@ AUTO_MIN_POINTS = 8
 
 
 def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced",
-             initial=None, options=None, priors=None, robust=None, detection=None, rng=None) -> TwoViewResult:
+             initial=None, options=None, priors=None, robust=None, detection=None, rng=None, K=None, K1=None,
+             K2=None) -> TwoViewResult:
     """Estimate F and the homography H_k of every labelled plane from point matches.
 
     Args:
@@ -103,6 +104,11 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
             ``AUTO_MIN_POINTS``).
         rng: with labels=None, the random generator of the plane detection (numpy Generator, int
             seed, or None for seed 0, so that the default call is reproducible).
+        K, K1, K2: calibrated cameras: (3, 3) intrinsics of view 1 (K1) and view 2 (K2), or ``K`` for
+            both. The estimate is then R, t and a normal n_k per plane (one consistent model:
+            F = K2^-T [t]_x R K1^-1, H_k = K2 (R + t n_k^T) K1^-1), reported as ``E``, ``R``, ``t``,
+            ``n`` beside F and H (see :func:`fhgraph.refine.estimate_calibrated`); ``parameterization``
+            is not used.
 
     Returns:
         :class:`TwoViewResult`.
@@ -120,20 +126,26 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     parameterization = chk.check_choice(parameterization, "parameterization", PARAMETERIZATIONS)
     sigma = chk.check_sigma(sigma, allow_estimate=True)
     opts: SolverOptions = as_options(options)
+    if K is not None and (K1 is not None or K2 is not None):
+        raise ValueError("K, K1, K2: give K (both views) or K1 and K2, not both")
+    if (K1 is None) != (K2 is None):
+        raise ValueError("K1, K2: give both intrinsics (or K for both views)")
+    calib = {"K1": K, "K2": K} if K is not None else {"K1": K1, "K2": K2}
     if labels is None:
         return _estimate_auto(x1, x2, method=method, sigma=sigma, parameterization=parameterization,
                               initial=initial, options=opts, priors=priors, robust=robust, detection=detection,
-                              rng=chk.as_rng(0 if rng is None else rng))
+                              rng=chk.as_rng(0 if rng is None else rng), calib=calib)
     if detection is not None:
         raise ValueError("detection: only used with labels=None (automatic plane and outlier detection)")
     if rng is not None:
         raise ValueError("rng: only used with labels=None (the plane detection is random; with labels given "
                          "the estimate is deterministic)")
     return estimate_labelled(x1, x2, labels, method=method, sigma=sigma, parameterization=parameterization,
-                             initial=initial, options=opts, priors=priors, robust=robust)
+                             initial=initial, options=opts, priors=priors, robust=robust, **calib)
 
 
-def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, detection, rng):
+def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, detection, rng,
+                   calib):
     """labels=None: detection + refinement + re-assignment; full-length labels and inliers."""
     if initial is not None:
         raise ValueError("initial: not supported with labels=None")
@@ -164,7 +176,10 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                 labels[labels == k] = -1
         try:
             r = estimate_labelled(x1[inl], x2[inl], labels[inl], method=method, sigma=sigma,
-                                  parameterization=parameterization, options=options, priors=priors, robust=robust)
+                                  parameterization=parameterization, options=options, priors=priors, robust=robust,
+                                  **calib)
+            if r.F is None:  # calibrated, a pure rotation: no epipolar geometry to re-assign by
+                return _rotation_auto(r, x1, x2, labels, inl, calib)
         except DegenerateError:
             if best is not None:
                 break
@@ -183,3 +198,13 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     ids = sorted(best.H)
     residuals, _ = cost_terms(best.F, [best.H[k] for k in ids], ids, x1, x2, labels)
     return replace(best, labels=labels, inliers=inl, residuals=residuals)
+
+
+def _rotation_auto(r, x1, x2, labels, inl, calib):
+    """A rotation-only result (no F) on the inliers of the robust F, as full-length labels and inliers;
+    every residual is the Sampson distance (15) to the infinite homography K2 R K1^-1."""
+    full = np.full(len(x1), -1)
+    full[inl] = labels[inl]
+    K1, K2 = (np.asarray(calib[k], dtype=float) for k in ("K1", "K2"))
+    res = np.sqrt(sampson_H(K2 @ r.R @ np.linalg.inv(K1), x1, x2))
+    return replace(r, labels=full, inliers=inl.copy(), residuals=res)

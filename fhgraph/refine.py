@@ -19,29 +19,32 @@ switches on which one it is beyond the attributes the class declares.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.stats import chi2
 
 from . import _checks as chk
 from .errors import DegenerateError
 from .geometry import dlt_homography, eight_point, left_null_vector, normalize_matrix, normalize_vector, sampson_F, \
     sampson_H
+from .geometry import essential as ess
 from .geometry.degeneracy import design_rank, group_line_distances, is_collinear
 from .geometry.frames import Frame
 from .geometry.linear import plane_parallax_F
 from .graph.keys import Keys
-from .graph.models import PairModel, SingleHomography, model_class
+from .graph.models import Calibrated, PairModel, RotationOnly, SingleHomography, model_class
 from .graph.noise import ResidualNoise
 from .graph.problem import PairData, PairProblem
 from .graph.solve import SolveOutput, solve
 from .options import SolverOptions, as_options
+from .priors import EpipolePrior
 from .results import HomographyResult, Status, TwoViewResult
 from .robust import RobustLoss
 from .uncertainty import Solution
 
-__all__ = ["METHODS", "PARAMETERIZATIONS", "estimate_labelled", "estimate_homography", "split_labels",
-           "cost_terms"]
+__all__ = ["METHODS", "PARAMETERIZATIONS", "estimate_labelled", "estimate_calibrated", "estimate_homography",
+           "split_labels", "cost_terms"]
 
 #: the estimation methods of :func:`fhgraph.estimate` (the paper's SIMU, LM and NORM)
 METHODS = ("joint", "separate", "linear")
@@ -277,7 +280,10 @@ def _solve_with_restarts(problem: PairProblem, values0, options) -> tuple[PairPr
         # the same F and H, a new zero row j, the gauge anchored here) and LM starts again; the restart
         # is kept when it lowers the cost.
         Fc, Hc = problem.FH(problem.read(out.values))
-        model_c, params_c = type(problem.model).initialize(problem.keys, Fc, Hc)
+        restarted = problem.model.restart(Fc, Hc)
+        if restarted is None:
+            break
+        model_c, params_c = restarted
         cand = problem.replace(model=model_c, gauge=params_c)  # the same data and residual terms
         out_c = solve(cand.graph(), cand.values(params_c), options)
         iterations += out_c.iterations
@@ -367,9 +373,13 @@ def _linear_result(c: _Inputs, F, Hs) -> TwoViewResult:
 
 
 def estimate_labelled(x1, x2, labels, *, method: str, sigma, parameterization: str, initial=None,
-                      options: SolverOptions, priors=None, robust=None) -> TwoViewResult:
+                      options: SolverOptions, priors=None, robust=None, K1=None, K2=None) -> TwoViewResult:
     """``fhgraph.estimate`` with labels given, for checked (N, 2) pixel points, a valid method,
-    parameterization and sigma (pixels or "estimate") and solver options (see :func:`fhgraph.estimate`)."""
+    parameterization and sigma (pixels or "estimate") and solver options (see :func:`fhgraph.estimate`);
+    with intrinsics K1, K2 (3, 3) the calibrated estimate (:func:`estimate_calibrated`)."""
+    if K1 is not None or K2 is not None:
+        return estimate_calibrated(x1, x2, labels, K1=K1, K2=K2, method=method, sigma=sigma, initial=initial,
+                                   options=options, priors=priors, robust=robust)
     c = _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust)
     F0, Hs = _linear_estimates(c)
     if c.model is None:
@@ -416,3 +426,206 @@ def estimate_homography(x1, x2, *, method: str = "lm", sigma=1.0, initial=None, 
     return HomographyResult(H=H, residuals=res, status=out.status, iterations=out.iterations, initial_cost=c0,
                             final_cost=float(np.sum(res**2)), cost_history=[2 * e * sigma**2 for e in out.history],
                             method="lm", sigma=sigma, _state=Solution(problem, final))
+
+
+# -- calibrated cameras (K1, K2 known) -------------------------------------------------------------------
+
+def _check_K(K, name: str) -> np.ndarray:
+    """Intrinsics (3, 3) scaled to K[2, 2] = 1: finite, last row (0, 0, k != 0), invertible."""
+    K = chk.check_matrix3(K, name)
+    if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] == 0:
+        raise ValueError(f"{name}: expected intrinsics with last row (0, 0, k), k != 0, got {K[2].tolist()}")
+    K = K / K[2, 2]
+    if abs(np.linalg.det(K)) < 1e-12 * np.abs(K).max() ** 2:
+        raise ValueError(f"{name}: the intrinsics are singular (det {np.linalg.det(K):.3g})")
+    return K
+
+
+def _gric(residuals: np.ndarray, dims: np.ndarray, sigma: float, n_params: int) -> float:
+    """Torr's GRIC (1998) of a model from per-match residuals (px), the dimension of the model's
+    manifold per match (2 for a homography, 3 for F) and its number of parameters; a match has r = 4
+    dimensions, lambda1 = ln 4, lambda2 = ln 4N, lambda3 = 2 (the robust cap 2 (r - d))."""
+    e = (np.asarray(residuals) / sigma) ** 2
+    return float(np.sum(np.minimum(e, 2.0 * (4 - dims))) + np.log(4.0) * np.sum(dims)
+                 + np.log(4.0 * len(residuals)) * n_params)
+
+
+def _in_front(params: dict, ids: list, x1, x2, labels, K1, K2) -> float:
+    """The smallest, over the points on no plane and each plane's points, fraction of points in front
+    of both cameras (plane points at depth 1 / n_k^T m1 on their plane)."""
+    R, t = params["R"], params["t"]
+    m1 = np.column_stack([x1, np.ones(len(x1))]) @ np.linalg.inv(K1).T
+    m2 = np.column_stack([x2, np.ones(len(x2))]) @ np.linalg.inv(K2).T
+    fracs = []
+    off = labels < 0
+    if off.any():
+        z1, z2 = ess.triangulate_depths(R, t, m1[off], m2[off])
+        fracs.append(np.mean((z1 > 0) & (z2 > 0)))
+    for pid, n in zip(ids, params["n"]):
+        m = m1[labels == pid]
+        z1 = 1.0 / (m @ n)
+        X2 = (z1[:, None] * m) @ R.T + t
+        fracs.append(np.mean((z1 > 0) & (X2[:, 2] > 0)))
+    return float(min(fracs)) if fracs else 1.0
+
+
+def _with_pose(res: TwoViewResult, params: dict, ids: list) -> TwoViewResult:
+    R, t = np.asarray(params["R"]), np.asarray(params["t"])
+    return replace(res, E=ess.skew(t) @ R, R=R, t=t, n=dict(zip(ids, [np.asarray(n) for n in params["n"]])))
+
+
+def _nearest_decomposition(H, R, t, K1, K2, x1, x2) -> np.ndarray:
+    """n of the decomposition of H (points in front where any is) closest to the pose (R, t)."""
+    sols = ess.decompose_homography(H, K1, K2, x1, x2) or ess.decompose_homography(H, K1, K2)
+    sols = [s for s in sols if s[1] is not None] or [(R, t, np.zeros(3))]
+    gap = [ess.rotation_angle_deg(R, Rs) + ess.angle_deg(t, ts) for Rs, ts, _ in sols]
+    return sols[int(np.argmin(gap))][2]
+
+
+def _rotation_only(c: _Inputs, frame: Frame, K1n, K2n):
+    """(problem, initial params, refined) of the rotation-only model on every point, or None when the
+    points do not determine a homography."""
+    x1, x2 = c.x1, c.x2
+    if len(x1) < 4 or is_collinear(x1) or is_collinear(x2) or design_rank(x1, x2, 2) < 8:
+        return None
+    x1n, x2n = frame.points(x1, x2)
+    data = PairData(x1=x1n, x2=x2n, labels=np.zeros(len(x1), int), plane_ids=[0], frame=frame)
+    model, params = RotationOnly.initialize(Keys(), None, [frame.H_to_frame(dlt_homography(x1, x2))], K1=K1n, K2=K2n)
+    sigma_used = 1.0 if c.sigma == "estimate" else c.sigma
+    problem = PairProblem(data, model, ResidualNoise(sigma_used * frame.s), params)
+    cr = replace(c, priors=(), ids=[0])
+    return problem, params, _refine(problem, params, cr)
+
+
+def _rotation_result(c: _Inputs, problem: PairProblem, params0: dict, ref: _Refined) -> TwoViewResult:
+    problem, out = ref.problem, ref.out
+    s = problem.frame.s
+    final = problem.read(out.values)
+    H = problem.frame.H_to_pixels(problem.FH(final)[1][0])
+    residuals = problem.point_distances(final) / s
+    sigma_used = 1.0 if c.sigma == "estimate" else c.sigma
+    problem.data.release()
+    return TwoViewResult(
+        F=None, H={pid: H for pid in c.ids}, e2=None, labels=c.labels, inliers=np.ones(len(c.x1), bool),
+        residuals=residuals, status=Status.ROTATION_ONLY, iterations=ref.iterations,
+        initial_cost=float(np.sum((problem.point_distances(params0) / s) ** 2)), final_cost=float(np.sum(residuals**2)),
+        cost_history=[2.0 * e * sigma_used**2 for e in ref.history], method="joint", parameterization="calibrated",
+        sigma=ref.sigma, robust_cost=float(np.sum(c.robust.rho(residuals))) if c.robust is not None else 0.0,
+        R=final["R"], n={}, _state=Solution(problem, final))
+
+
+def _objective(res: TwoViewResult, robust) -> float:
+    return (res.robust_cost if robust is not None else res.final_cost) + res.prior_cost
+
+
+def _same_pose(a: TwoViewResult, b: TwoViewResult) -> bool:
+    return ess.rotation_angle_deg(a.R, b.R) < 1e-4 and ess.angle_deg(a.t, b.t) < 1e-4
+
+
+def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=None, options: SolverOptions,
+                        priors=None, robust=None) -> TwoViewResult:
+    """``fhgraph.estimate`` with known intrinsics K1, K2 (3, 3) and labels given.
+
+    "joint": the :class:`fhgraph.graph.models.Calibrated` model (R, t, n_k) refined on the Sampson
+    errors (14), (15), from the pose of the linear F (E = K2^T F K1 projected, the cheirality-consistent
+    one of its four decompositions, n_k by least squares) and, with one plane or few points off the
+    planes, from each decomposition of the largest plane's homography with every point in front;
+    the refined solution with every point set in front of both cameras and the lowest cost wins.
+    A rotation-only fit (:class:`fhgraph.graph.models.RotationOnly`) replaces it when its GRIC is
+    lower (``Status.ROTATION_ONLY``); one plane and no point off it gives ``Status.PLANAR_AMBIGUOUS``
+    with the other decomposition in ``alternatives``. "separate": E refined alone on all points
+    (the calibrated model without planes), each H_k by Sampson LM on its points, n_k from its
+    decomposition nearest to (R, t). "linear": the 8-point F and the DLT H_k, then the decompositions.
+    """
+    K1, K2 = _check_K(K1 if K1 is not None else K2, "K1"), _check_K(K2 if K2 is not None else K1, "K2")
+    labels = chk.check_labels(labels, len(x1))
+    _, ids = _check_planes(x1, x2, labels, sigma)
+    if not ids and len(x1) < 5:
+        raise ValueError(f"x1, x2: {len(x1)} point(s) on no plane; E needs at least 5 points when no plane is labelled")
+    priors = _check_priors(priors, method)
+    if any(isinstance(p, EpipolePrior) for p in priors):
+        raise ValueError("priors: an EpipolePrior is not supported with K1, K2 (the epipole is K2 t); use a "
+                         "HomographyPrior or no prior")
+    robust = _check_robust(robust, method)
+    F0, H0 = _parse_initial(initial, ids)
+    model = Calibrated if method != "linear" else None
+    c = _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, F0, H0)
+    Hs = [c.H0[pid] if pid in c.H0 else dlt_homography(x1[labels == pid], x2[labels == pid]) for pid in ids]
+    if F0 is None:
+        try:
+            F0 = _initial_F(x1, x2, labels, ids, Hs) if (len(x1) >= 8 or ids) else None
+        except DegenerateError:
+            F0 = None
+    n_off = int(np.sum(labels < 0))
+    if method == "linear":
+        if F0 is None:
+            raise DegenerateError("no epipole can be found: the linear method needs at least 8 points or a plane "
+                                  "with 2 points off it; use method='joint'")
+        R, t, _ = ess.select_pose(ess.essential_from_F(F0, K1, K2), x1, x2, K1, K2)
+        n = [_nearest_decomposition(H, R, t, K1, K2, x1[labels == pid], x2[labels == pid]) for pid, H in zip(ids, Hs)]
+        return _with_pose(_linear_result(c, F0, Hs), {"R": R, "t": t, "n": n}, ids)
+    frame = Frame.common_scale(x1, x2)
+    x1n, x2n = frame.points(x1, x2)
+    K1n, K2n = frame.T1 @ K1, frame.T2 @ K2
+    sigma_used = 1.0 if sigma == "estimate" else sigma
+    if method == "separate":
+        if len(x1) < 8:
+            raise ValueError(f"x1, x2: {len(x1)} points; the separate E needs at least 8")
+        cE = replace(c, labels=np.full(len(x1), -1), ids=[], priors=())
+        dataE = PairData(x1=x1n, x2=x2n, labels=cE.labels, plane_ids=[], frame=frame)
+        mE, pE = Calibrated.initialize(Keys(), frame.F_to_frame(eight_point(x1, x2)), [], K1=K1n, K2=K2n, x1=x1n, x2=x2n)
+        resE = _result(cE, pE, _refine(PairProblem(dataE, mE, ResidualNoise(sigma_used * frame.s), pE), pE, cE))
+        Hr = {pid: estimate_homography(x1[labels == pid], x2[labels == pid], sigma=sigma_used, options=options).H
+              for pid in ids}
+        R, t = resE._state.params["R"], resE._state.params["t"]
+        n = [_nearest_decomposition(Hr[pid], R, t, K1, K2, x1[labels == pid], x2[labels == pid]) for pid in ids]
+        residuals, cost = cost_terms(resE.F, [Hr[pid] for pid in ids], ids, x1, x2, labels)
+        res = replace(resE, H=Hr, labels=labels, residuals=residuals, final_cost=cost, method="separate")
+        return _with_pose(res, {"R": R, "t": t, "n": n}, ids)
+    # joint
+    data = PairData(x1=x1n, x2=x2n, labels=labels, plane_ids=ids, frame=frame)
+    Hn = [frame.H_to_frame(H) for H in Hs]
+    cands = []
+    if F0 is not None:
+        cands.append(Calibrated.initialize(Keys(), frame.F_to_frame(F0), Hn, K1=K1n, K2=K2n, x1=x1n, x2=x2n))
+    if ids and (F0 is None or len(ids) == 1 or n_off < 8):
+        sizes = [int(np.sum(labels == pid)) for pid in ids]
+        k0 = int(np.argmax(sizes))
+        m = labels == ids[k0]
+        for R, t, n in ess.decompose_homography(Hs[k0], K1, K2, x1[m], x2[m]):
+            if t is not None:
+                cands.append(Calibrated.from_pose(Keys(), R, t, Hn, K1=K1n, K2=K2n, normals={k0: n}))
+    found = []  # (in front fraction, objective, result)
+    for model_c, params_c in cands:
+        problem = PairProblem(data, model_c, ResidualNoise(sigma_used * frame.s), params_c, priors)
+        ref = _refine(problem, params_c, c)
+        final = ref.problem.read(ref.out.values)
+        res = _with_pose(_result(c, params_c, ref), final, ids)
+        if not any(_same_pose(res, r) for _, _, r in found):
+            found.append((_in_front(final, ids, x1, x2, labels, K1, K2), _objective(res, robust), res))
+    valid = sorted([f for f in found if f[0] >= 0.5], key=lambda f: f[1])
+    rot = _rotation_only(c, frame, K1n, K2n)
+    if rot is not None:
+        rot_res = _rotation_result(c, *rot)
+        s_g = rot_res.sigma if sigma == "estimate" else sigma
+        if valid:
+            best = valid[0][2]
+            s_g = best.sigma if sigma == "estimate" else sigma
+            dims = np.where(labels < 0, 3, 2)
+            rot_wins = _gric(rot_res.residuals, np.full(len(x1), 2), s_g, 3) < \
+                _gric(best.residuals, dims, s_g, 5 + 3 * len(ids))
+        else:
+            rot_wins = sigma == "estimate" or rot_res.final_cost / s_g**2 <= chi2.ppf(0.99, 2 * len(x1) - 3)
+        if rot_wins:
+            return rot_res
+    if not valid:
+        if found:
+            raise DegenerateError("every calibrated solution puts more than half of the points on no plane or of "
+                                  "some plane behind a camera: the labels or the intrinsics are inconsistent with "
+                                  "the matches")
+        raise DegenerateError("no pose can be found: F is not determined (fewer than 8 points and no plane with 2 "
+                              "points off it) and the matches are not a pure rotation")
+    best = valid[0][2]
+    if len(ids) == 1 and n_off == 0:
+        return replace(best, status=Status.PLANAR_AMBIGUOUS, alternatives=[f[2] for f in valid[1:]])
+    return best

@@ -20,11 +20,18 @@ class Status(str, enum.Enum):
 
     CONVERGED: the solver's convergence test passed. MAX_ITERATIONS: it stopped at the iteration
     limit before that. LINEAR: a closed-form estimate (method="linear"), no iterations.
+    ROTATION_ONLY: calibrated (K given), the matches show no translation (a rotation about the camera
+    centre explains them better, by GRIC): R estimated, F, e2, E, t None, n empty, every H[k] the infinite homography.
+    PLANAR_AMBIGUOUS: calibrated, one plane and no point off it: the homography's two decompositions
+    with every point in front of both cameras fit equally; the one with the lower cost is returned,
+    the other in ``alternatives``.
     """
 
     CONVERGED = "converged"
     MAX_ITERATIONS = "max_iterations"
     LINEAR = "linear"
+    ROTATION_ONLY = "rotation_only"
+    PLANAR_AMBIGUOUS = "planar_ambiguous"
 
     def __str__(self) -> str:
         return self.value
@@ -81,7 +88,14 @@ class TwoViewResult(_ResultBase):
         prior_cost: the priors' part of the objective at the estimate (sum of squared whitened
             residuals times sigma^2, pixels squared), reported apart from final_cost.
         robust_cost: with a robust loss, sum_i rho(residuals_i), pixels squared (0 without one).
-        method, parameterization, sigma: as estimated (sigma in pixels).
+        method, parameterization, sigma: as estimated (sigma in pixels; parameterization
+            "calibrated" with K1, K2).
+        E, R, t, n: calibrated estimates only (K1, K2 given; else None): E = [t]_x R (3, 3); R (3, 3)
+            rotation and t (3,) unit translation with X2 = R X1 + t (OpenCV's ``recoverPose``
+            convention); n: dict plane id -> (3,) with n^T X1 = 1 on the plane (camera 1's frame,
+            baseline units). Then F = K2^-T E K1^-1 and H[k] ~ K2 (R + t n_k^T) K1^-1 exactly.
+        alternatives: other solutions that fit as well (see ``Status.PLANAR_AMBIGUOUS``), a list of
+            results, or None.
     """
 
     F: np.ndarray
@@ -100,9 +114,32 @@ class TwoViewResult(_ResultBase):
     sigma: float
     prior_cost: float = 0.0
     robust_cost: float = 0.0
+    E: np.ndarray | None = None
+    R: np.ndarray | None = None
+    t: np.ndarray | None = None
+    n: dict | None = None
+    alternatives: list | None = None
     _state: object = field(default=None, repr=False, compare=False)
+    _pose_state: object = field(default=None, repr=False, compare=False)
 
     # -- uncertainty (first order, from gtsam.Marginals; see fhgraph.uncertainty) -----------------
+    def covariance_pose(self) -> np.ndarray:
+        """(5, 5) covariance of the calibrated pose on its tangent space: the rotation vector w
+        (radians, R_perturbed = R Exp(w)) then t in Unit3's local basis at t
+        (``gtsam.Unit3(self.t).basis()``, radians); (3, 3) of w alone for ``Status.ROTATION_ONLY``."""
+        if self.R is None:
+            raise ValueError("covariance_pose: not a calibrated estimate; pass K1, K2 (or K) to fhgraph.estimate")
+        state = self._pose_state if self._pose_state is not None else self._state
+        if state is None:
+            return self._solution().covariance_pose()
+        return state.covariance_pose()
+
+    def covariance_normal(self, k) -> np.ndarray:
+        """(3, 3) covariance of ``self.n[k]`` (baseline units^-1 squared) of a calibrated joint estimate."""
+        if self.R is None:
+            raise ValueError("covariance_normal: not a calibrated estimate; pass K1, K2 (or K) to fhgraph.estimate")
+        return self._solution().covariance_normal(k)
+
     def covariance_F(self) -> np.ndarray:
         """(9, 9) covariance of vec(F) (row-major) for ``self.F`` (unit norm, sign fixed); rank 7."""
         return self._solution().covariance_F()
@@ -130,10 +167,10 @@ class TwoViewResult(_ResultBase):
 
     def to_dict(self) -> dict:
         """JSON-ready dict: matrices as nested lists, plane ids as strings."""
-        return {
-            "F": self.F.tolist(),
+        out = {
+            "F": None if self.F is None else self.F.tolist(),
             "H": {str(k): v.tolist() for k, v in self.H.items()},
-            "e2": self.e2.tolist(),
+            "e2": None if self.e2 is None else self.e2.tolist(),
             "labels": self.labels.tolist(),
             "inliers": self.inliers.tolist(),
             "residuals": self.residuals.tolist(),
@@ -148,6 +185,11 @@ class TwoViewResult(_ResultBase):
             "parameterization": self.parameterization,
             "sigma": float(self.sigma),
         }
+        if self.R is not None:  # calibrated
+            out.update({"E": None if self.E is None else self.E.tolist(), "R": self.R.tolist(),
+                        "t": None if self.t is None else self.t.tolist(),
+                        "n": {str(k): v.tolist() for k, v in self.n.items()}})
+        return out
 
 
 @dataclass(eq=False)

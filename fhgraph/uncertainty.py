@@ -8,6 +8,11 @@ An estimate's :class:`Solution` (its problem and parameters) rebuilds the graph 
 * v_k (3 each) for the planes in increasing id order (joint), or h_k (9 each, free vec(H_k)) for
   the separate estimates.
 
+Calibrated estimates (K1, K2 given; :class:`fhgraph.graph.models.Calibrated`) have instead R (3:
+the rotation vector w, radians, R Exp(w)), t (2: ``gtsam.Unit3(t).basis()``) and n_k (3 each),
+with no gauge freedom, so their covariances are those of the parameters themselves
+(:meth:`Solution.covariance_pose`, :meth:`Solution.covariance_normal`).
+
 The parameters have a gauge freedom (reduced: (R, v_k) -> (s R, s v_k); full: also A -> A + e eta^T,
 vbar_k -> vbar_k + eta), fixed by one prior row per freedom (the model's ``gauge_factors``, :mod:`fhgraph.graph.models`). Covariances of
 what users see - F, H_k, e2 and transferred points - do not depend on that choice (tests show it);
@@ -139,14 +144,39 @@ class Solution:
         C = J @ self.parameter_covariance(gauge_direction) @ J.T
         return 0.5 * (C + C.T)
 
+    def covariance_pose(self) -> np.ndarray:
+        """(5, 5) covariance of a calibrated estimate's (w, t): the rotation vector (radians) then t in
+        ``gtsam.Unit3(t).basis()``; (3, 3) for a rotation-only estimate."""
+        var = self.variables()
+        if not var or var[0][0] != "R" or not getattr(self.problem.model, "calibrated", False):
+            raise ValueError("covariance_pose: not a calibrated estimate")
+        d = sum(dim for name, _, dim in var if name in ("R", "t"))
+        return self.parameter_covariance()[:d, :d]
+
+    def covariance_normal(self, plane) -> np.ndarray:
+        """(3, 3) covariance of a calibrated estimate's n_k for the plane id ``plane``."""
+        if not getattr(self.problem.model, "calibrated", False):
+            raise ValueError("covariance_normal: not a calibrated estimate")
+        ids = self.problem.plane_ids
+        names = [name for name, _, _ in self.variables()]
+        if plane not in ids or f"n[{plane}]" not in names:
+            raise ValueError(f"plane: expected one of the estimated planes {ids}, got {plane!r}")
+        o = 5 + 3 * ids.index(plane)
+        return self.parameter_covariance()[o:o + 3, o:o + 3]
+
     def covariance_e2(self, homogeneous: bool = False, gauge_direction=None) -> np.ndarray:
         """(2, 2) covariance of the epipole in view 2 (see :func:`covariance_e2`)."""
         iT2 = np.linalg.inv(self.problem.frame.T2)
-        u = gtsam.Unit3(self.params["e"])
-        w = iT2 @ u.point3()
-        dw = np.zeros((3, sum(d for *_, d in self.variables())))
-        dw[:, :2] = iT2 @ u.basis()
-        e2 = self.problem.frame.e2_to_pixels(self.params["e"])
+        model = self.problem.model
+        if hasattr(model, "epipole_lin"):  # the epipole is a function of the variables (calibrated: K2 t)
+            en, D = model.epipole_lin(self.params)
+            w, dw = iT2 @ en, iT2 @ D
+        else:
+            u = gtsam.Unit3(self.params["e"])
+            w = iT2 @ u.point3()
+            dw = np.zeros((3, sum(d for *_, d in self.variables())))
+            dw[:, :2] = iT2 @ u.basis()
+        e2 = self.problem.frame.e2_to_pixels(model.epipole(self.params))
         P = self.parameter_covariance(gauge_direction)
         if homogeneous:
             n = np.linalg.norm(w)
