@@ -20,14 +20,19 @@ __all__ = ["intrinsics_from_camera", "relative_pose", "essential_from_F", "proje
 _W = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
 
-def intrinsics_from_camera(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def intrinsics_from_camera(P: np.ndarray, X: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(K, R, t) of a finite camera P (3, 4) = lambda K [R | t] by RQ decomposition (H&Z Sec. 6.2.4):
-    K upper triangular with positive diagonal and K[2, 2] = 1, R a rotation (det +1)."""
+    K upper triangular with positive diagonal and K[2, 2] = 1, R orthogonal. Without points R is a
+    rotation (det +1); with (M, 3) points X seen by the camera the sign of P puts them in front
+    (positive depth), and R has det -1 if the reconstruction is mirrored (the Corridor's is)."""
     P = np.asarray(P, dtype=float)
     if P.shape != (3, 4):
         raise ValueError(f"P: expected shape (3, 4), got {P.shape}")
     M = P[:, :3]
-    if np.linalg.det(M) < 0:
+    if X is not None:
+        if np.median(np.column_stack([X, np.ones(len(X))]) @ P[2]) < 0:
+            P, M = -P, -M
+    elif np.linalg.det(M) < 0:
         P, M = -P, -M
     # RQ of M from the QR of its flipped transpose
     Jf = np.eye(3)[::-1]
@@ -41,10 +46,12 @@ def intrinsics_from_camera(P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     return K / scale, R, t / scale
 
 
-def relative_pose(P1: np.ndarray, P2: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """(R, t unit, |t|) of camera 2 relative to camera 1 (X2 = R X1 + t) from two finite cameras."""
-    _, R1, t1 = intrinsics_from_camera(P1)
-    _, R2, t2 = intrinsics_from_camera(P2)
+def relative_pose(P1: np.ndarray, P2: np.ndarray, X: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """(R, t unit, |t|) of camera 2 relative to camera 1 (X2 = R X1 + t) from two finite cameras;
+    with (M, 3) world points X seen by both, the signs of P1, P2 put them in front (see
+    :func:`intrinsics_from_camera`; R is a rotation also for a mirrored reconstruction)."""
+    _, R1, t1 = intrinsics_from_camera(P1, X)
+    _, R2, t2 = intrinsics_from_camera(P2, X)
     R = R2 @ R1.T
     t = t2 - R @ t1
     b = float(np.linalg.norm(t))

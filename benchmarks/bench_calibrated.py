@@ -1,0 +1,226 @@
+"""Calibrated cameras (issue 17): pose and plane-normal accuracy on real sequences, covariance Monte Carlo.
+
+Writes ``benchmarks/results/calibrated.md`` (and ``calibrated.json``).
+
+1. **Real sequences** (the bundled Corridor, ``/work/shared/data/vgg_wadham_college``,
+   ``vgg_merton_college_2``): every pair of views sharing at least 20 tracks. Intrinsics from each
+   P by RQ decomposition (:func:`fhgraph.geometry.essential.intrinsics_from_camera`), the true
+   relative pose from the two cameras, their signs such that the 3D points are in front (the
+   Corridor's reconstruction is mirrored: det of its P's left 3x3 is negative with the points in front). Plane labels as :mod:`fhgraph.evaluation` makes them: 3D RANSAC
+   on the sequence's points (``plane_labels_from_points3d`` at ``default_plane_threshold``), each
+   pair's labels verified by their homography at 0.5 px (level 0.99) and planes with fewer than 8
+   points dropped. On the same matches:
+
+   * "joint": ``fhgraph.estimate(x1, x2, labels, K1=, K2=, sigma=0.5)`` (R, t, n_k jointly);
+   * "separate": ``method="separate"`` with K (E alone, each H_k decomposed nearest to its R, t);
+   * "opencv": ``cv2.findEssentialMat`` (RANSAC, 0.999, 1 px) + ``cv2.recoverPose`` on calibrated
+     coordinates K^-1 x (the corridor's K has a skew, which OpenCV's camera matrix ignores);
+   * "poselib": ``poselib.refine_relative_pose`` (least squares, ``loss_type="TRIVIAL"``) of all
+     matches from OpenCV's pose, calibrated coordinates, identity cameras.
+
+   Errors: rotation angle of R_est^T R_true and angle between t_est and t_true (degrees), median over
+   pairs; ratio = joint median / other median (<= 1: no worse). Plane normals: angle between the
+   estimated n_k and the normal of the plane fitted (``plane_fit``) to the plane's 3D points, in
+   camera 1's frame, degrees, median over (pair, plane); "cv2 oracle" = the best of
+   ``cv2.decomposeHomographyMat``'s solutions for the DLT H_k of the same points (chosen with the truth).
+
+2. **Monte Carlo covariance** (synthetic: ``simulate(2, sigma=1)``, fixed scene, ``--draws`` noise
+   draws): the predicted covariance (``covariance_pose()`` 5x5, ``covariance_normal(k)``) at the
+   noise-free points against the spread of the estimates around the truth: trace ratio (empirical /
+   predicted) and mean NEES (5 for the pose, 3 per normal); within 20 % passes.
+
+Run: ``PYTHONPATH=$PWD python benchmarks/bench_calibrated.py [--draws 400]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import cv2
+import gtsam
+import numpy as np
+import poselib
+
+import fhgraph
+from fhgraph.datasets import corridor, load_vgg, plane_labels_from_points3d
+from fhgraph.datasets.planes3d import plane_fit
+from fhgraph.evaluation import default_plane_threshold
+from fhgraph.geometry import dlt_homography
+from fhgraph.geometry import essential as ess
+from fhgraph.simulate import simulate
+from fhgraph.verify import verify_labels
+
+OUT = Path(__file__).resolve().parent / "results"
+DATA = Path("/work/shared/data")
+SIGMA = 0.5
+
+
+def _calibrated(K, x):
+    return (np.column_stack([x, np.ones(len(x))]) @ np.linalg.inv(K).T)[:, :2]
+
+
+def _opencv(m1, m2, f):
+    E, mask = cv2.findEssentialMat(m1, m2, np.eye(3), cv2.RANSAC, 0.999, 1.0 / f)
+    if E is None:
+        return None
+    E = E[:3]
+    _, R, t, _ = cv2.recoverPose(E, m1, m2, np.eye(3), mask=mask.copy())
+    return R, t.ravel()
+
+
+def _poselib(m1, m2, R0, t0):
+    cam = {"model": "PINHOLE", "width": 2, "height": 2, "params": [1.0, 1.0, 0.0, 0.0]}
+    pose = poselib.CameraPose()
+    pose.R = R0
+    pose.t = t0
+    out, _ = poselib.refine_relative_pose(m1, m2, pose, cam, cam, {"loss_type": "TRIVIAL", "max_iterations": 100})
+    return out.R, out.t / np.linalg.norm(out.t)
+
+
+def _errors(R, t, Rt, tt):
+    return ess.rotation_angle_deg(R, Rt), (np.nan if t is None else ess.angle_deg(t, tt))
+
+
+def run_sequence(seq, min_points=20):
+    X = seq.points3d
+    glob = plane_labels_from_points3d(X, threshold=default_plane_threshold(X), rng=0)
+    fits = {k: plane_fit(X[glob == k]) for k in np.unique(glob[glob >= 0])}
+    rows, normals = [], []
+    for i in range(seq.n_views):
+        for j in range(i + 1, seq.n_views):
+            x1, x2, tr = seq.pair(i, j)
+            if len(tr) < min_points:
+                continue
+            labels, _ = verify_labels(x1, x2, glob[tr].copy(), sigma=SIGMA, level=0.99)
+            for k in np.unique(labels[labels >= 0]):
+                if np.sum(labels == k) < 8:
+                    labels[labels == k] = -1
+            K1, R1, t1 = ess.intrinsics_from_camera(seq.P[i], X[tr])
+            K2, _, _ = ess.intrinsics_from_camera(seq.P[j], X[tr])
+            Rt, tt, _ = ess.relative_pose(seq.P[i], seq.P[j], X[tr])
+            rec = {"pair": [i, j], "points": int(len(tr)), "planes": int(len(np.unique(labels[labels >= 0])))}
+            t0 = time.perf_counter()
+            r = fhgraph.estimate(x1, x2, labels, K1=K1, K2=K2, sigma=SIGMA)
+            rec["time_joint"] = time.perf_counter() - t0
+            rec["status"] = str(r.status)
+            rec["joint"] = _errors(r.R, r.t, Rt, tt)
+            rs = fhgraph.estimate(x1, x2, labels, K1=K1, K2=K2, sigma=SIGMA, method="separate")
+            rec["separate"] = _errors(rs.R, rs.t, Rt, tt)
+            m1, m2 = _calibrated(K1, x1), _calibrated(K2, x2)
+            cvp = _opencv(m1, m2, 0.5 * (K1[0, 0] + K2[0, 0]))
+            rec["opencv"] = _errors(*cvp, Rt, tt)
+            rec["poselib"] = _errors(*_poselib(m1, m2, *cvp), Rt, tt)
+            rows.append(rec)
+            for k in sorted(r.n):
+                m = labels == k
+                truth = R1 @ fits[k][:3]  # plane normal in camera 1's frame
+                H = dlt_homography(x1[m], x2[m])
+                M = np.linalg.inv(K2) @ H @ K1
+                _, _, _, Ns = cv2.decomposeHomographyMat(M / np.linalg.svd(M, compute_uv=False)[1], np.eye(3))
+                normals.append({"pair": [i, j], "plane": int(k), "points": int(m.sum()),
+                                "joint": ess.angle_deg(r.n[k], truth, signed=False),
+                                "separate": ess.angle_deg(rs.n[k], truth, signed=False),
+                                "cv2_oracle": min(ess.angle_deg(N.ravel(), truth, signed=False) for N in Ns)})
+    return rows, normals
+
+
+def summarize(name, rows, normals):
+    med = {}
+    for m in ("joint", "separate", "opencv", "poselib"):
+        med[m] = (float(np.nanmedian([r[m][0] for r in rows])), float(np.nanmedian([r[m][1] for r in rows])))
+    nmed = {m: float(np.median([n[m] for n in normals])) if normals else None
+            for m in ("joint", "separate", "cv2_oracle")}
+    return {"sequence": name, "pairs": len(rows), "plane_instances": len(normals), "median": med,
+            "normal_median": nmed, "statuses": sorted({r["status"] for r in rows}),
+            "rotation_only_pairs": sum(r["status"] == "rotation_only" for r in rows)}
+
+
+def monte_carlo(draws, seed=21):
+    sc = simulate(2, sigma=1.0, rng=seed)
+    K1, R1, t1 = ess.intrinsics_from_camera(sc.P1)
+    K2, _, _ = ess.intrinsics_from_camera(sc.P2)
+    R, t, b = ess.relative_pose(sc.P1, sc.P2)
+    ntrue = {k: R1 @ pi[:3] / (pi[:3] @ R1.T @ t1 - pi[3]) * b for k, pi in sc.planes.items()}
+    r0 = fhgraph.estimate(sc.x1_true, sc.x2_true, sc.labels, K1=K1, K2=K2, sigma=1.0)
+    P = r0.covariance_pose()
+    Pn = {k: r0.covariance_normal(k) for k in ntrue}
+    rng = np.random.default_rng(seed)
+    ep, en = [], {k: [] for k in ntrue}
+    for _ in range(draws):
+        s = sc.with_noise(1.0, rng)
+        r = fhgraph.estimate(s.x1, s.x2, s.labels, K1=K1, K2=K2, sigma=1.0)
+        ep.append(np.concatenate([gtsam.Rot3(R).localCoordinates(gtsam.Rot3(r.R)),
+                                  gtsam.Unit3(t).localCoordinates(gtsam.Unit3(r.t))]))
+        for k in ntrue:
+            en[k].append(r.n[k] - ntrue[k])
+    ep = np.array(ep)
+    out = {"draws": draws, "pose": {"trace_ratio": float(np.trace(ep.T @ ep / draws) / np.trace(P)),
+                                    "nees": float(np.mean(np.einsum("ni,ij,nj->n", ep, np.linalg.inv(P), ep))),
+                                    "nees_expected": 5}}
+    for k, e in en.items():
+        e = np.array(e)
+        out[f"n[{k}]"] = {"trace_ratio": float(np.trace(e.T @ e / draws) / np.trace(Pn[k])),
+                          "nees": float(np.mean(np.einsum("ni,ij,nj->n", e, np.linalg.inv(Pn[k]), e))),
+                          "nees_expected": 3}
+    return out
+
+
+def _md(summaries, mc) -> str:
+    L = ["# Calibrated cameras: pose and plane normals (issue 17)", "",
+         "Written by `benchmarks/bench_calibrated.py` (see its docstring for the protocol). Angles in degrees, "
+         "medians over pairs; ratio = joint / other (<= 1 means the joint calibrated estimate is no worse).", "",
+         "## Pose", "",
+         "| sequence | pairs | method | rotation err | t-direction err | ratio R (joint/this) | ratio t (joint/this) |",
+         "|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        j = s["median"]["joint"]
+        for m in ("joint", "separate", "opencv", "poselib"):
+            v = s["median"][m]
+            L.append(f"| {s['sequence']} | {s['pairs']} | {m} | {v[0]:.4f} | {v[1]:.4f} | {j[0] / v[0]:.3f} | "
+                     f"{j[1] / v[1]:.3f} |")
+    L += ["", "Statuses seen: " + "; ".join(f"{s['sequence']}: {', '.join(s['statuses'])} "
+                                           f"({s['rotation_only_pairs']} rotation-only)" for s in summaries), "",
+          "## Plane normals (angle to the normal of the 3D plane fit, camera 1's frame)", "",
+          "| sequence | (pair, plane) | joint | separate (E + each H decomposed) | cv2 decomposeHomographyMat oracle-best | ratio joint/oracle |",
+          "|---|---|---|---|---|---|"]
+    for s in summaries:
+        n = s["normal_median"]
+        if n["joint"] is None:
+            continue
+        L.append(f"| {s['sequence']} | {s['plane_instances']} | {n['joint']:.3f} | {n['separate']:.3f} | "
+                 f"{n['cv2_oracle']:.3f} | {n['joint'] / n['cv2_oracle']:.3f} |")
+    L += ["", f"## Monte Carlo covariance ({mc['draws']} draws, simulate(2, sigma=1), seed 21)", "",
+          "| quantity | trace ratio (empirical / predicted) | mean NEES | expected NEES |", "|---|---|---|---|"]
+    for k, v in mc.items():
+        if isinstance(v, dict):
+            L.append(f"| {k} | {v['trace_ratio']:.3f} | {v['nees']:.3f} | {v['nees_expected']} |")
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--draws", type=int, default=400)
+    ap.add_argument("--out", type=Path, default=OUT)
+    a = ap.parse_args(argv)
+    seqs = [("corridor", corridor())]
+    for name in ("vgg_wadham_college", "vgg_merton_college_2"):
+        if (DATA / name).exists():
+            seqs.append((name, load_vgg(DATA / name)))
+    summaries, detail = [], {}
+    for name, seq in seqs:
+        rows, normals = run_sequence(seq)
+        summaries.append(summarize(name, rows, normals))
+        detail[name] = {"pairs": rows, "normals": normals}
+    mc = monte_carlo(a.draws)
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "calibrated.md").write_text(_md(summaries, mc))
+    (a.out / "calibrated.json").write_text(json.dumps({"summaries": summaries, "monte_carlo": mc, "detail": detail},
+                                                      indent=1))
+    print(_md(summaries, mc))
+
+
+if __name__ == "__main__":
+    main()
