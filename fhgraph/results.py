@@ -185,10 +185,11 @@ class TwoViewResult(_ResultBase):
             "parameterization": self.parameterization,
             "sigma": float(self.sigma),
         }
-        if self.R is not None:  # calibrated
-            out.update({"E": None if self.E is None else self.E.tolist(), "R": self.R.tolist(),
-                        "t": None if self.t is None else self.t.tolist(),
-                        "n": {str(k): v.tolist() for k, v in self.n.items()}})
+        # calibrated estimates (None otherwise)
+        out.update({"E": None if self.E is None else self.E.tolist(), "R": None if self.R is None else self.R.tolist(),
+                    "t": None if self.t is None else self.t.tolist(),
+                    "n": None if self.n is None else {str(k): v.tolist() for k, v in self.n.items()},
+                    "alternatives": None if self.alternatives is None else [a.to_dict() for a in self.alternatives]})
         return out
 
 
