@@ -32,7 +32,8 @@ from .geometry import essential as ess
 from .geometry.degeneracy import design_rank, group_line_distances, is_collinear
 from .geometry.frames import Frame
 from .geometry.linear import plane_parallax_F
-from .geometry.relief import estimate_relief, relief_directions, relief_whitening
+from .geometry.relief import estimate_relief, estimate_reliefs, relief_directions, relief_whitening, \
+    whitening_strength
 from .graph.keys import Keys
 from .graph.models import Calibrated, PairModel, RotationOnly, SingleHomography, model_class
 from .graph.noise import ResidualNoise
@@ -55,6 +56,7 @@ PARAMETERIZATIONS = ("reduced", "full")
 #: tau_k = 0 with this probability), and the most rounds of re-estimating tau_k and solving again
 RELIEF_LEVEL = 0.99
 _RELIEF_ROUNDS = 4
+_RELIEF_SETTLED = 0.02
 
 #: a solve that takes more iterations than this is restarted from its end (see _refine), at most
 #: _MAX_RESTARTS times; well-conditioned problems take 3-6 iterations
@@ -351,37 +353,38 @@ def _irls(problem: PairProblem, out: SolveOutput, robust: RobustLoss, options) -
 
 def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs) -> tuple[PairProblem, SolveOutput, int, dict]:
     """Plane relief (:mod:`fhgraph.geometry.relief`): each plane's residual rows whitened by
-    I - c u u^T along its relief directions u, re-estimated at each solution ("estimate": tau_k by
-    variance components at RELIEF_LEVEL; a number: tau_k given, against the noise sigma or, with
-    sigma="estimate", the plane's own across scale) and solved again, until the whitening settles
-    (largest change below 1e-3) or _RELIEF_ROUNDS solves."""
+    I - c_k u u^T along its relief directions u, re-estimated at each solution ("estimate": tau_k by
+    variance components at RELIEF_LEVEL, shrunk across the pair's planes; a number: tau_k given,
+    against the noise sigma or, with sigma="estimate", the plane's own across scale) and solved
+    again, until every plane's whitening strength c_k changes by less than _RELIEF_SETTLED (its
+    along weight by less than 2%) or _RELIEF_ROUNDS solves."""
     data, s = problem.data, problem.frame.s
     masks = data.masks()[1]
-    applied = {pid: 0.0 for pid in c.ids}  # the tau_k of the whitening in the problem
+    applied, strength = {pid: 0.0 for pid in c.ids}, {}  # the tau_k and c_k of the problem's whitening
     its = 0
     for round_ in range(_RELIEF_ROUNDS + 1):
         params = problem.read(out.values)
         Fn, Hn = problem.FH(params)
         R = problem.model.plane_residuals(problem.terms(), params)
-        W, taus = {}, {}
+        us = [relief_directions(Fn, Hn[k], data.x1[masks[k]], data.x2[masks[k]]) for k in range(len(c.ids))]
+        if c.relief == "estimate":
+            ests = estimate_reliefs([R[k] for k in range(len(c.ids))], us, RELIEF_LEVEL)
+        ratios, taus = {}, {}
         for k, pid in enumerate(c.ids):
-            u = relief_directions(Fn, Hn[k], data.x1[masks[k]], data.x2[masks[k]])
             if c.relief == "estimate":
-                est = estimate_relief(R[k], u, RELIEF_LEVEL)
-                ratio2, taus[pid] = est.ratio2, float(np.sqrt(est.tau2)) / s
+                ratios[k], taus[pid] = ests[k].ratio2, float(np.sqrt(ests[k].tau2)) / s
             else:
                 tau = c.relief.get(pid, 0.0)
-                noise2 = estimate_relief(R[k], u, RELIEF_LEVEL).s2 / s**2 if c.sigma == "estimate" else c.sigma**2
-                ratio2, taus[pid] = (tau * tau / noise2 if noise2 > 0 else 0.0), tau
-            if ratio2 > 0:
-                W[k] = relief_whitening(u, ratio2)
-        old = problem.noise.whitening
-        if W.keys() == old.keys() and all(np.abs(W[k] - old[k]).max() < 1e-3 for k in W):
+                noise2 = estimate_relief(R[k], us[k], RELIEF_LEVEL).s2 / s**2 if c.sigma == "estimate" else c.sigma**2
+                ratios[k], taus[pid] = (tau * tau / noise2 if noise2 > 0 else 0.0), tau
+        new = {k: whitening_strength(r2) for k, r2 in ratios.items() if r2 > 0}
+        if new.keys() == strength.keys() and all(abs(new[k] - strength[k]) < _RELIEF_SETTLED for k in new):
             break  # settled (or flat everywhere: the paper's model, no extra solve)
         if round_ == _RELIEF_ROUNDS:
             break
+        W = {k: relief_whitening(us[k], ratios[k]) for k in new}
         problem = problem.replace(noise=problem.noise.with_whitening(W))
-        applied = taus
+        applied, strength = taus, new
         out = solve(problem.graph(), out.values, c.options)
         its += out.iterations
     return problem, out, its, applied

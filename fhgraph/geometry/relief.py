@@ -40,8 +40,13 @@ first order, for Gaussian noise; F's parameters are shared by all points and tak
 share of one plane's across components). tau_k is kept at 0 unless that ratio exceeds the F
 quantile at ``level`` (a flat plane is called flat with probability ``level``); otherwise
 tau^2 = sum b^2 / (n - 3) - sum a^2 / n and s^2 = sum a^2 / n (the method of moments). Gross errors
-(a wrong match labelled on the plane) are left out first: points whose (a / s_a)^2 + (b / s_b)^2
-exceeds chi2_2(0.999), s_a and s_b the robust scales 1.4826 median |a| and 1.4826 median |b|. Using
+(a wrong match labelled on the plane, a corner that slid along an edge) are left out first: points
+whose (a / s_a)^2 + (b / s_b)^2 exceeds the chi2_2 bound at ``TRIM_LEVEL`` (0.99), s_a and s_b the
+robust scales 1.4826 median |a| and 1.4826 median |b|; both components lose the same share of their
+variance to the trim (divided out), so the test and the estimate stay as they were for Gaussian
+noise. The trim matters on real data: on the Oxford Corridor the along components are heavy-tailed
+(kurtosis 23 over all its planes) while their bulk shows no relief (robust scale ratio along /
+across 0.93); on Wadham and Merton II the bulk itself is wider along (ratio 2.1). Using
 the plane's own across scale s (not the sigma passed by the user) makes the test and the ratio
 tau / s independent of a misstated sigma.
 """
@@ -49,13 +54,20 @@ tau / s independent of a misstated sigma.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
-__all__ = ["relief_directions", "relief_components", "relief_whitening", "estimate_relief", "ReliefEstimate"]
+__all__ = ["relief_directions", "relief_components", "relief_whitening", "whitening_strength", "estimate_relief",
+           "estimate_reliefs", "ReliefEstimate"]
 
-#: chi2_2(0.999): the bound of the gross-error trim
-_TRIM = -2.0 * math.log(1e-3)
+#: the gross-error trim keeps the points within the chi2_2 bound at this level (the level of fhgraph's label
+#: verification), each component by its own robust scale
+TRIM_LEVEL = 0.99
+_TRIM = -2.0 * math.log(1.0 - TRIM_LEVEL)
+#: E[z_1^2] of a 2D standard normal z truncated to |z|^2 <= _TRIM (chi2_2 is exponential with mean 2): what
+#: the trim leaves of each component's variance
+_KEPT_VARIANCE = 1.0 - 0.5 * _TRIM * (1.0 - TRIM_LEVEL) / TRIM_LEVEL
 
 
 def relief_directions(F: np.ndarray, H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
@@ -98,10 +110,16 @@ def relief_components(r: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndar
     return b, a
 
 
+def whitening_strength(ratio2: float) -> float:
+    """c = 1 - 1 / sqrt(1 + ratio2) of :func:`relief_whitening` (0: no relief, -> 1 as tau -> infinity):
+    the along component of a residual is scaled by 1 - c."""
+    return 1.0 - 1.0 / math.sqrt(1.0 + float(ratio2))
+
+
 def relief_whitening(u: np.ndarray, ratio2: float) -> np.ndarray:
-    """(N, 2, 2) matrices I - c u_i u_i^T, c = 1 - 1 / sqrt(1 + ratio2), ratio2 = tau^2 / sigma^2:
-    sigma C_i^-1/2 for C_i = sigma^2 I + tau^2 u_i u_i^T (applied to the residual rows r_i)."""
-    c = 1.0 - 1.0 / math.sqrt(1.0 + float(ratio2))
+    """(N, 2, 2) matrices I - c u_i u_i^T, c = :func:`whitening_strength` (ratio2), ratio2 = tau^2 /
+    sigma^2: sigma C_i^-1/2 for C_i = sigma^2 I + tau^2 u_i u_i^T (applied to the residual rows r_i)."""
+    c = whitening_strength(ratio2)
     return np.eye(2)[None] - c * (u[:, :, None] * u[:, None, :])
 
 
@@ -113,10 +131,11 @@ class ReliefEstimate:
     threshold: the F(n, n) quantile it was compared with; kept: how many points entered (after the
     gross-error trim)."""
 
-    __slots__ = ("tau2", "s2", "statistic", "threshold", "kept")
+    __slots__ = ("tau2", "s2", "statistic", "threshold", "kept", "sum_b2", "sum_a2", "dof_b")
 
-    def __init__(self, tau2, s2, statistic, threshold, kept):
+    def __init__(self, tau2, s2, statistic, threshold, kept, sum_b2=0.0, sum_a2=0.0, dof_b=0):
         self.tau2, self.s2, self.statistic, self.threshold, self.kept = tau2, s2, statistic, threshold, kept
+        self.sum_b2, self.sum_a2, self.dof_b = sum_b2, sum_a2, dof_b  # trimmed, truncation-corrected sums
 
     @property
     def ratio2(self) -> float:
@@ -127,6 +146,7 @@ class ReliefEstimate:
                 f"threshold={self.threshold:.4g}, kept={self.kept})")
 
 
+@lru_cache(maxsize=4096)
 def _f_quantile(level: float, n1: int, n2: int) -> float:
     from scipy.stats import f
 
@@ -148,8 +168,37 @@ def estimate_relief(r: np.ndarray, u: np.ndarray, level: float = 0.99, fitted: i
     n = int(keep.sum())
     if n - fitted < 1:
         return ReliefEstimate(0.0, float(np.mean(a * a)) if len(a) else 0.0, 1.0, np.inf, n)
-    sa2, sb2 = float(np.sum(a[keep] ** 2)) / n, float(np.sum(b[keep] ** 2)) / (n - fitted)
+    sa2 = float(np.sum(a[keep] ** 2)) / n / _KEPT_VARIANCE
+    sb2 = float(np.sum(b[keep] ** 2)) / (n - fitted) / _KEPT_VARIANCE
     stat = sb2 / sa2 if sa2 > 0 else np.inf
     thr = _f_quantile(level, n - fitted, n)
     tau2 = sb2 - sa2 if stat > thr else 0.0
-    return ReliefEstimate(tau2, sa2, stat, thr, n)
+    return ReliefEstimate(tau2, sa2, stat, thr, n, sb2 * (n - fitted), sa2 * n, n - fitted)
+
+
+def estimate_reliefs(rs: list, us: list, level: float = 0.99, fitted: int = 3) -> list:
+    """:func:`estimate_relief` for the planes of one view pair, each plane's along / across variance
+    ratio lambda_k = (s^2 + tau_k^2) / s^2 shrunk toward the pair's pooled ratio (empirical Bayes).
+
+    A small plane's ratio is noisy (log lambda_k has variance about 2 / (n - 3) + 2 / n); the
+    planes of one pair share the cameras, the corner detector and usually the construction of the
+    scene, so their ratios are pooled: with log lambda_k ~ N(mu, omega^2) across planes (mu the log
+    of the pooled ratio, omega^2 by the method of moments), each plane's log lambda_k is replaced by
+    its posterior mean. A plane keeps tau_k = 0 unless its own test (:func:`estimate_relief`) calls
+    it not flat, so a flat plane stays flat with probability ``level`` whatever the other planes do;
+    otherwise tau_k^2 = s_k^2 (lambda_k - 1) with the shrunk lambda_k (0 if that is below 1)."""
+    ests = [estimate_relief(r, u, level, fitted) for r, u in zip(rs, us)]
+    ok = [e for e in ests if e.dof_b > 0 and e.sum_a2 > 0 and e.sum_b2 > 0]
+    if len(ok) < 2:
+        return ests
+    lam = np.array([(e.sum_b2 / e.dof_b) / (e.sum_a2 / e.kept) for e in ok])
+    v = np.array([2.0 / e.dof_b + 2.0 / e.kept for e in ok])
+    mu = math.log((sum(e.sum_b2 for e in ok) / sum(e.dof_b for e in ok))
+                  / (sum(e.sum_a2 for e in ok) / sum(e.kept for e in ok)))
+    omega2 = max(0.0, float(np.mean((np.log(lam) - mu) ** 2 - v)))
+    for e in ests:
+        if e.tau2 > 0:
+            lk, vk = math.log(e.statistic), 2.0 / e.dof_b + 2.0 / e.kept
+            post = mu if omega2 == 0 else (lk / vk + mu / omega2) / (1.0 / vk + 1.0 / omega2)
+            e.tau2 = max(0.0, e.s2 * (math.exp(post) - 1.0))
+    return ests
