@@ -27,7 +27,7 @@ from . import _checks as chk
 from .errors import DegenerateError
 from .geometry import dlt_homography, eight_point, left_null_vector, normalize_matrix, normalize_vector, sampson_F, \
     sampson_H
-from .geometry.degeneracy import design_rank, group_line_distances, is_collinear
+from .geometry.degeneracy import design_rank, group_line_distances, homography_selection, is_collinear
 from .geometry.frames import Frame
 from .geometry.linear import plane_parallax_F
 from .graph.keys import Keys
@@ -127,6 +127,21 @@ def _check_determined(x1, x2, labels, ids: list, model: type[PairModel]):
                     "plane, or add points that span the plane")
 
 
+def _check_not_one_homography(x1, x2, ids, sigma, robust):
+    """DegenerateError when one homography explains all matches as well as F (GRIC, Torr 1998; see
+    :func:`fhgraph.geometry.degeneracy.homography_selection`): noisy planar or pure-rotation data, where
+    an estimated F would be arbitrary (noise-free data is caught by the rank tests before)."""
+    if len(x1) < 8:
+        return
+    sel = homography_selection(x1, x2, None if sigma == "estimate" else sigma, cap=robust is not None)
+    if sel.homography:
+        raise DegenerateError(
+            f"the matches fit one homography as well as F: all points on one plane, or a pure rotation (GRIC "
+            f"{sel.gric_H:.1f} for H against {sel.gric_F:.1f} for F at sigma {sel.sigma:.3g} px), so F is not "
+            "determined; use fhgraph.estimate_homography(x1, x2) for the homography"
+            + (f" (the points off plane {ids[0]} seem to lie on it)" if len(ids) == 1 else ""))
+
+
 def _check_priors(priors, method: str) -> tuple:
     if priors is not None and not isinstance(priors, (list, tuple)):
         raise TypeError(f"priors: expected a list of fhgraph prior objects, got {type(priors).__name__}")
@@ -199,6 +214,7 @@ def _check(x1, x2, labels, method, sigma, parameterization, initial, options, pr
     _check_determined(x1, x2, labels, ids, model or model_class("separate"))
     priors = _check_priors(priors, method)
     robust = _check_robust(robust, method)
+    _check_not_one_homography(x1, x2, ids, sigma, robust)
     F0, H0 = _parse_initial(initial, ids)
     return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, F0, H0)
 

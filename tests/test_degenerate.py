@@ -424,3 +424,43 @@ def test_other_points_within_a_micro_pixel_of_the_plane(method, parameterization
         assert_finite(r)
         m = sc.labels == 0
         assert transfer_error(r.H[0], sc.x1_true[m], sc.x2_true[m]) < 1e-6  # H is still determined
+
+
+# -- noisy planar or pure-rotation data labelled as off-plane (issue 14, item 2) -------------------
+PLANAR_MESSAGE = "the matches fit one homography as well as F: all points on one plane, or a pure rotation"
+
+
+def _rotation_pair(seed, sigma, n=100):
+    rng = np.random.default_rng(seed)
+    sc = simulate(1, sigma=0.0, points_per_plane=n // 2, off_plane_points=n - n // 2, rng=rng)
+    f = np.linalg.norm(sc.P1[0, :3])
+    K = np.diag([f, f, 1.0])
+    c, s = np.cos(0.15), np.sin(0.15)
+    P2 = K @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]) @ np.linalg.inv(K) @ sc.P1  # same centre
+    return (sc.x1_true + sigma * rng.standard_normal((n, 2)), project(P2, sc.X) + sigma * rng.standard_normal((n, 2)))
+
+
+@pytest.mark.parametrize("method,parameterization", ALL)
+@pytest.mark.parametrize("sigma", [0.5, 2.0])
+def test_noisy_planar_points_labelled_off_plane_raise(method, parameterization, sigma):
+    sc = simulate(1, sigma=sigma, points_per_plane=100, off_plane_points=0, rng=4)
+    with pytest.raises(DegenerateError) as exc:
+        fhgraph.estimate(sc.x1, sc.x2, -np.ones(100, int), method=method, parameterization=parameterization,
+                         sigma=sigma)
+    assert str(exc.value).startswith(PLANAR_MESSAGE)
+
+
+@pytest.mark.parametrize("sigma", [0.5, 2.0])
+def test_noisy_pure_rotation_raises(sigma):
+    x1, x2 = _rotation_pair(5, sigma)
+    for labels in (-np.ones(100, int), np.r_[np.zeros(50, int), -np.ones(50, int)]):
+        with pytest.raises(DegenerateError) as exc:
+            fhgraph.estimate(x1, x2, labels, sigma=sigma)
+        assert str(exc.value).startswith(PLANAR_MESSAGE)
+
+
+def test_noisy_planar_points_raise_with_estimated_sigma_and_with_a_robust_loss():
+    sc = simulate(1, sigma=1.0, points_per_plane=200, off_plane_points=0, rng=4)
+    for kw in ({"sigma": "estimate"}, {"robust": fhgraph.RobustLoss("huber", 2.0)}):
+        with pytest.raises(DegenerateError, match=PLANAR_MESSAGE):
+            fhgraph.estimate(sc.x1, sc.x2, -np.ones(200, int), **kw)

@@ -1,12 +1,18 @@
-"""Degeneracy tests of point sets: collinearity and the rank of the linear F and H systems."""
+"""Degeneracy tests of point sets: collinearity, the rank of the linear F and H systems, and model
+selection (GRIC) of one homography against F."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .linear import dlt_homography, eight_point
 from .normalization import hartley_transform, to_homogeneous
+from .sampson import sampson_F, sampson_H
 
-__all__ = ["design_rank", "group_line_distances", "is_collinear"]
+__all__ = ["HomographySelection", "design_rank", "gric", "group_line_distances", "homography_selection",
+           "is_collinear"]
 
 
 def group_line_distances(x: np.ndarray, pos: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -47,3 +53,75 @@ def design_rank(x1: np.ndarray, x2: np.ndarray, rows: int) -> int:
                        np.hstack([p2[:, 2:3] * p1, z, -p2[:, 0:1] * p1])])
     sv = np.linalg.svd(M, compute_uv=False)
     return int(np.sum(sv > 1e-9 * sv[0])) if sv[0] > 0 else 0
+
+
+#: a given sigma is used up to this multiple of the noise estimated from the F fit (see homography_selection)
+SIGMA_CAP = 1.5
+
+
+def gric(e2: np.ndarray, sigma: float, d: int, k: int, r: int = 4, cap: bool = False) -> float:
+    """Torr's Geometric Robust Information Criterion (Torr 1998, "Geometric motion segmentation and
+    model selection", eq. 17) of a model of dimension d with k parameters fitted to n matches (points
+    of an r-dimensional space: r = 4 for two views):
+
+        GRIC = sum_i rho(e_i^2 / sigma^2) + lambda1 d n + lambda2 k,
+        lambda1 = log r, lambda2 = log(r n), rho(t) = t, or min(t, 2 (r - d)) with ``cap=True``.
+
+    e2: (n,) squared residuals (pixels^2: the Sampson errors (14) or (15)); sigma: noise, pixels.
+    The cap is Torr's robust version (a point costs at most as much as an outlier); without it every
+    point counts fully, as when the matches are known to be inliers. Lower is better.
+    """
+    e2 = np.asarray(e2, dtype=float)
+    n = len(e2)
+    t = e2 / sigma**2
+    if cap:
+        t = np.minimum(t, 2.0 * (r - d))
+    return float(np.sum(t) + np.log(r) * d * n + np.log(r * n) * k)
+
+
+@dataclass(frozen=True)
+class HomographySelection:
+    """GRIC of one homography (d = 2, k = 8) and of F (d = 3, k = 7) fitted to all matches.
+
+    gric_H, gric_F: the criteria (:func:`gric`); sigma: the noise used, pixels; homography: True when
+    one homography explains the matches as well as F (gric_H <= gric_F): all points on one plane, or
+    a pure rotation (equal camera centres), where F is not determined by the matches.
+    """
+
+    gric_H: float
+    gric_F: float
+    sigma: float
+
+    @property
+    def homography(self) -> bool:
+        return self.gric_H <= self.gric_F
+
+
+def homography_selection(x1: np.ndarray, x2: np.ndarray, sigma: float | None = None, *,
+                         cap: bool = False) -> HomographySelection:
+    """Model selection (GRIC, Torr 1998) between one homography for all (N, 2) pixel matches x1, x2
+    (N >= 8) and a fundamental matrix.
+
+    The fits are the normalized DLT H and 8-point F on all matches; their Sampson errors (15) and (14)
+    enter :func:`gric`. sigma: the noise of the points, pixels; None estimates it from the F fit
+    (F explains the matches whether or not they are planar): sigma_F^2 = sum (14) / (N - 7). A given
+    sigma is used up to SIGMA_CAP * sigma_F: an overstated sigma makes real parallax look like noise
+    (measured: forward motion of 1.5 units at depth 12, 0.3 px noise, fits one homography at sigma
+    1 px; the Corridor's adjacent pairs at sigma 2 px), while on planar data sigma_F is close to the
+    true noise (0.93 of it at N = 60, the F fit absorbing some), so a right sigma is used as given.
+    cap: Torr's robust rho (for matches that may contain outliers).
+
+    On noisy planar matches the homography wins because it explains each match with one dimension
+    less (2 instead of 3 of the 4 coordinates): its criterion is lower by about N (log 4 - 1) - log(4N)
+    in expectation; F wins as soon as the points off one plane show parallax of a few sigma.
+    """
+    n = len(x1)
+    if n < 8:
+        raise ValueError(f"x1, x2: model selection between H and F needs at least 8 matches, got {n}")
+    eF = sampson_F(eight_point(x1, x2), x1, x2)
+    eH = sampson_H(dlt_homography(x1, x2), x1, x2)
+    sigma_F = float(np.sqrt(np.sum(eF) / (n - 7))) if n > 7 else np.inf
+    sigma = sigma_F if sigma is None else min(float(sigma), SIGMA_CAP * sigma_F)
+    sigma = max(float(sigma), 1e-12 * max(float(np.ptp(x1)), float(np.ptp(x2)), 1.0))
+    return HomographySelection(gric_H=gric(eH, sigma, 2, 8, cap=cap), gric_F=gric(eF, sigma, 3, 7, cap=cap),
+                               sigma=sigma)
