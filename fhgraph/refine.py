@@ -19,7 +19,7 @@ switches on which one it is beyond the attributes the class declares.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -176,6 +176,12 @@ def _parse_initial(initial, ids):
     F = initial.get("F")
     if F is not None:
         F = chk.check_matrix3(F, "initial['F']")
+        sv = np.linalg.svd(F, compute_uv=False)
+        if not (sv[1] > 1e-12 * sv[0] and sv[2] <= 1e-6 * sv[0]):  # rank 2 (an epipole in each view)
+            raise ValueError(f"initial['F']: expected a rank-2 fundamental matrix (smallest singular value at most "
+                             f"1e-6 of the largest, the middle one not zero), got singular values "
+                             f"{[float(f'{v:.3g}') for v in sv / sv[0]]} relative to the largest; "
+                             "fhgraph.geometry.enforce_rank2 gives the nearest rank-2 matrix")
     Hd = initial.get("H") or {}
     if not isinstance(Hd, dict):
         raise TypeError("initial['H']: expected a dict plane id -> (3, 3) H")
@@ -321,14 +327,46 @@ def _irls(problem: PairProblem, out: SolveOutput, robust: RobustLoss, options) -
     return problem, out, its
 
 
+#: robust losses that give far points weight 0 (Tukey) start from the converged Huber fit at the same
+#: scale (convex: one minimum), unless a warm start is given; Cauchy starts from the linear estimate (its
+#: weights never reach 0; a Huber start loses a good warm start to 50% gross outliers)
+_HARD_REDESCENDING = ("tukey",)
+#: a point counts as kept by a robust loss when its IRLS weight is above this
+_KEPT_WEIGHT = 0.1
+
+
+def _few_inliers(problem: PairProblem, values, robust: RobustLoss, ids: list) -> bool:
+    """True when fewer than half the points, or fewer than the model's minimum, keep an IRLS weight
+    above _KEPT_WEIGHT (the minimum: 4 per plane; on no plane 8 without a plane, 2 with one; for an
+    independent F, 8 in all): Status.FEW_INLIERS."""
+    s = problem.frame.s
+    final = problem.read(values)
+    kept = robust.weight(problem.point_distances(final) / s) > _KEPT_WEIGHT
+    if kept.sum() < 0.5 * len(kept):
+        return True
+    groups = {g: int(np.sum(robust.weight(d / s) > _KEPT_WEIGHT)) for g, d in problem.distances(final).items()}
+    need = {"all": 8, "off": 8 if not ids else 2 if len(ids) == 1 else 0}
+    need.update({k: 4 for k in range(len(ids))})
+    return any(n < need.get(g, 0) for g, n in groups.items())
+
+
 def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
     values0 = problem.values(params0)
-    if c.robust is not None:  # the first solve is already weighted, at the initial values
-        problem = problem.replace(noise=problem.noise.reweighted(_weights(problem, values0, c.robust)))
+    robust = c.robust
+    start = robust
+    if robust is not None and robust.kind in _HARD_REDESCENDING and c.F0 is None and not c.H0:
+        # a redescending loss from the linear start can give most points weight 0 and settle on
+        # the few left (seen: 47 of 60 at weight 0, F error 7.8 px against 3.2 without a loss)
+        start = RobustLoss("huber", robust.scale, robust.max_rounds, robust.tolerance)
+    if start is not None:  # the first solve is already weighted, at the initial values
+        problem = problem.replace(noise=problem.noise.reweighted(_weights(problem, values0, start)))
     problem, out, iterations, history = _solve_with_restarts(problem, values0, c.options)
-    if c.robust is not None:
-        problem, out, its = _irls(problem, out, c.robust, c.options)
-        iterations += its
+    if robust is not None:
+        for loss in ((start, robust) if start is not robust else (robust,)):
+            problem, out, its = _irls(problem, out, loss, c.options)
+            iterations += its
+        if out.status is not Status.NO_PROGRESS and _few_inliers(problem, out.values, robust, c.ids):
+            out = replace(out, status=Status.FEW_INLIERS)
     sigma = c.sigma
     if sigma == "estimate":
         s = problem.frame.s

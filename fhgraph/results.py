@@ -16,14 +16,27 @@ __all__ = ["Status", "TwoViewResult", "HomographyResult"]
 
 
 class Status(str, enum.Enum):
-    """How an estimate ended.
+    """How an estimate ended: one enum for every outcome of every estimator (``str(status)`` is its value).
 
-    CONVERGED: the solver's convergence test passed. MAX_ITERATIONS: it stopped at the iteration
-    limit before that. LINEAR: a closed-form estimate (method="linear"), no iterations.
+    CONVERGED: the solver's convergence test passed (the cost changed by less than the relative or
+    absolute tolerance, or fell below the error tolerance).
+    MAX_ITERATIONS: the solver stopped at ``max_iterations`` before its convergence test passed.
+    NO_PROGRESS: the solver gave up because no step lowered the cost even with the damping at
+    ``lambda_upper_bound`` (for instance ``lambda_initial`` at or above it: no step is ever tried); the
+    estimate is where it stopped (the initial values when ``iterations == 0``), not a minimum.
+    FEW_INLIERS: the robust loss left too few points to trust the estimate (whether or not the solver
+    converged; it takes precedence over CONVERGED and MAX_ITERATIONS): fewer than half of all points,
+    or fewer than a model's minimum, kept an IRLS weight above 0.1 (the minimum: 4 points per plane
+    and, on no plane, 8 when no plane is labelled, 2 with one plane; for method="separate" also 8
+    points in all for F). Typically the loss's scale is below the noise; its covariances may not exist
+    (DegenerateError) or be too small.
+    LINEAR: a closed-form estimate (method="linear"), no iterations.
     """
 
     CONVERGED = "converged"
     MAX_ITERATIONS = "max_iterations"
+    NO_PROGRESS = "no_progress"
+    FEW_INLIERS = "few_inliers"
     LINEAR = "linear"
 
     def __str__(self) -> str:

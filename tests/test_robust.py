@@ -130,3 +130,19 @@ def test_robust_loss_accepts_numpy_scalars():
     sc = simulate(1, sigma=1.0, rng=3)
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, robust=fhgraph.RobustLoss("huber", np.float32(2.0), np.int64(3)))
     assert r.robust_cost == pytest.approx(np.sum(fhgraph.RobustLoss("huber", 2.0).rho(r.residuals)))
+
+
+def test_a_loss_that_keeps_few_points_says_so():
+    """Issue 14, item 4: Tukey at 2 px on 5 px noise gives most points weight 0; not "converged"."""
+    sc = simulate(2, sigma=5.0, rng=1)
+    loss = fhgraph.RobustLoss("tukey", 2.0)
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=5.0, robust=loss)
+    kept = loss.weight(r.residuals) > 0.1
+    assert kept.sum() < 0.5 * len(kept)
+    assert r.status is fhgraph.Status.FEW_INLIERS
+    with pytest.raises(fhgraph.DegenerateError, match="^covariance: "):
+        r.covariance_F()
+    # at a scale above the noise the same loss keeps most points and converges
+    wide = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=5.0, robust=fhgraph.RobustLoss("tukey", 15.0))
+    assert wide.status is fhgraph.Status.CONVERGED
+

@@ -98,3 +98,42 @@ def test_python_driver_passes_the_callers_values_to_python_factors():
     seen.clear()
     _solve.solve(graph, values, SolverOptions())
     assert not any(v is values for v in seen[1:])  # GTSAM's optimizer: copies
+
+
+# -- issue 14, item 5: a solver that never moved is not "converged" -----------------------------------
+@pytest.mark.parametrize("driver", ["gtsam", "python"])
+def test_damping_beyond_its_upper_bound_is_no_progress(driver):
+    graph, initial = _joint_problem(6, perturb=0.3)
+    out = _solve.solve(graph, initial, SolverOptions(lambda_initial=1e300), driver=driver)
+    assert out.status is fhgraph.Status.NO_PROGRESS and out.iterations == 0
+    assert graph.error(out.values) == graph.error(initial)
+    ok = _solve.solve(graph, initial, SolverOptions(), driver=driver)  # the default damping gets somewhere
+    assert ok.status is fhgraph.Status.CONVERGED and graph.error(ok.values) < 0.9 * graph.error(initial)
+
+
+def test_estimate_that_takes_no_step_reports_no_progress():
+    sc = simulate(2, rng=0)
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, options={"lambda_initial": 1e300})
+    default = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+    assert r.status is fhgraph.Status.NO_PROGRESS and r.iterations == 0
+    assert r.final_cost == pytest.approx(r.initial_cost, rel=1e-12)
+    assert default.status is fhgraph.Status.CONVERGED and default.final_cost < 0.7 * r.final_cost
+
+
+def test_starting_at_a_noise_free_optimum_is_converged_not_no_progress():
+    """At an exact optimum no step lowers the cost and LM raises lambda to its bound: that is convergence."""
+    sc = simulate(2, sigma=0.0, rng=1)
+    for driver in ("gtsam", "python"):
+        r = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+        st = r._state
+        out = _solve.solve(st.problem.graph(), st.problem.values(st.params), SolverOptions(), driver=driver)
+        assert out.status is fhgraph.Status.CONVERGED
+
+
+def test_initial_F_of_rank_3_or_1_is_a_value_error():
+    sc = simulate(2, rng=0)
+    for F in (np.eye(3), np.diag([1.0, 0.0, 0.0])):
+        with pytest.raises(ValueError, match=r"^initial\['F'\]: expected a rank-2 fundamental matrix"):
+            fhgraph.estimate(sc.x1, sc.x2, sc.labels, initial={"F": F})
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, initial={"F": sc.F})  # rank 2: accepted
+    assert r.status is fhgraph.Status.CONVERGED

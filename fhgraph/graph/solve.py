@@ -35,6 +35,18 @@ def lm_params(options: SolverOptions) -> gtsam.LevenbergMarquardtParams:
     return p
 
 
+def _stuck(options: SolverOptions, history: list, iterations: int) -> bool:
+    """After LM gave up at the largest damping: True unless it had converged anyway (the cost at most
+    the absolute or error tolerance, so that no decrease beyond it is possible, or the last accepted
+    step already passed the convergence test)."""
+    if history[-1] <= max(options.absolute_tolerance, options.error_tolerance):
+        return False
+    if iterations == 0 or len(history) < 2:
+        return True
+    return not gtsam.checkConvergence(options.relative_tolerance, options.absolute_tolerance,
+                                      options.error_tolerance, history[-2], history[-1])
+
+
 def solve(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, options: SolverOptions,
           driver: str = "gtsam") -> SolveOutput:
     """Optimize ``graph`` from ``initial`` by Levenberg-Marquardt.
@@ -66,6 +78,10 @@ def solve(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, options: Sol
         converged = gtsam.checkConvergence(options.relative_tolerance, options.absolute_tolerance,
                                            options.error_tolerance, history[-2], history[-1])
     status = Status.CONVERGED if converged else Status.MAX_ITERATIONS
+    # GTSAM's LM stops without notice when lambda reaches its upper bound ("cannot decrease error with
+    # maximum lambda"); a search that converged leaves lambda below it
+    if opt.lambda_() >= options.lambda_upper_bound and _stuck(options, history, its):
+        status = Status.NO_PROGRESS
     return SolveOutput(values=values, iterations=int(its), status=status, history=history)
 
 
@@ -79,8 +95,9 @@ def _solve_python(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, opti
     (measured in ``benchmarks/bench_viewgraph.py``, part 2b). The steps are GTSAM's (``tryLambda``):
     solve the system damped by lambda I; a step whose linearized cost change is positive is tried,
     kept when the cost drops by more than 1e-3 of the predicted drop (then lambda / factor) and
-    otherwise lambda * factor, up to ``lambda_upper_bound``; the search stops when the cost change is
-    below ``relative_tolerance`` of the cost; convergence by ``gtsam.checkConvergence``.
+    otherwise lambda * factor, up to ``lambda_upper_bound`` (then it gives up: Status.NO_PROGRESS); the
+    search stops when the cost change is below ``relative_tolerance`` of the cost; convergence by
+    ``gtsam.checkConvergence``.
     """
     o = options
     values = initial
@@ -91,7 +108,7 @@ def _solve_python(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, opti
     dims = {k: len(zero.at(k)) for k in values.keys()}
     if error <= o.error_tolerance:
         return SolveOutput(values=values, iterations=0, status=Status.CONVERGED, history=history)
-    converged = False
+    converged = gave_up = lam >= o.lambda_upper_bound  # GTSAM tries no step then
     while iterations < o.max_iterations and not converged:
         linear = graph.linearize(values)
         old_linear = linear.error(zero)
@@ -123,12 +140,18 @@ def _solve_python(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values, opti
                 break
             lam *= o.lambda_factor
             if lam >= o.lambda_upper_bound:
+                gave_up = True
                 break
+        if gave_up:  # as GTSAM: no step lowered the cost even at the largest damping
+            break
         iterations += 1
         converged = gtsam.checkConvergence(o.relative_tolerance, o.absolute_tolerance, o.error_tolerance,
                                            error, new_error)
         values, error = new_values, new_error
         history.append(error)
-    status = Status.CONVERGED if converged else Status.MAX_ITERATIONS
+    if gave_up and _stuck(o, history, iterations):
+        status = Status.NO_PROGRESS
+    else:
+        status = Status.CONVERGED if converged or gave_up else Status.MAX_ITERATIONS
     return SolveOutput(values=values, iterations=iterations, status=status, history=history)
 
