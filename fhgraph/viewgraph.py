@@ -79,6 +79,20 @@ class LinkedGraph:
     transfer: list = field(default_factory=list)  # (p_ik, p_jk, xi, xj, xk, W)
     link_sigma: float = 1.0
     sigma: float = 1.0
+    triplets: dict = field(default_factory=lambda: {"homography": [], "transfer": []})  # (i, j, k) of each link
+
+    def link_rms(self, values: gtsam.Values) -> dict:
+        """Per triplet (i, j, k), per link type, the RMS link residual at ``values``, pixels per
+        coordinate: composition (view k, H_ik x against H_jk H_ij x) and transfer (view k, whitened
+        for the noise of the three observations, so about sigma for consistent tracks)."""
+        sums: dict = {}
+        kinds = ["homography"] * len(self.composition) + ["transfer"] * len(self.transfer)
+        for f, kind, t in zip(self.link_factors(), kinds, self.triplets["homography"] + self.triplets["transfer"]):
+            r = np.asarray(f.unwhitenedError(values))
+            a = sums.setdefault(t, {}).setdefault(kind, [0.0, 0])
+            a[0] += float(r @ r)
+            a[1] += len(r)
+        return {t: {kind: float(np.sqrt(ss / n)) for kind, (ss, n) in d.items()} for t, d in sums.items()}
 
     def pixel_model(self, p: int) -> lnk.PixelModel:
         pr = self.problems[p]
@@ -143,6 +157,11 @@ class ViewGraphResult:
     cost_history (whole objective, pixels squared), initial_cost / final_cost (sum over pairs of
     cost (16), pixels squared, unweighted), link_cost (the links' part of the objective at the
     estimate), links: counts per link type, skipped: triplets left out, with the reason.
+    link_rms: dict triplet (i, j, k) -> {link type: RMS link residual at the estimate, pixels per
+    coordinate} (see :meth:`LinkedGraph.link_rms`); flagged: the triplets whose RMS exceeds 3 times
+    its noise (``link_sigma`` for composition, ``sigma`` for transfer), sorted: links that the data
+    contradict, such as tracks that join different 3D points or wrong plane labels, where the pairs'
+    estimates are pulled apart (measured: F errors of 42 and 28 px with nothing else to show it).
     """
 
     pairs: dict
@@ -154,6 +173,8 @@ class ViewGraphResult:
     cost_history: list
     links: dict
     skipped: list
+    link_rms: dict = field(default_factory=dict)
+    flagged: list = field(default_factory=list)
 
 
 class ViewGraph:
@@ -194,15 +215,31 @@ class ViewGraph:
         labels = chk.check_labels(labels, len(x_i))
         if tracks is not None:
             tracks = np.asarray(tracks)
-            if tracks.shape != (len(x_i),) or not np.issubdtype(tracks.dtype, np.integer):
+            if tracks.shape != (len(x_i),):
                 raise ValueError(f"tracks: expected ({len(x_i)},) integer track ids, got shape {tracks.shape}")
+            if not np.issubdtype(tracks.dtype, np.integer):
+                raise ValueError(f"tracks: expected ({len(x_i)},) integer track ids, got dtype {tracks.dtype}")
             if len(np.unique(tracks)) != len(tracks):
                 raise ValueError("tracks: expected distinct track ids within a pair")
+        if priors is not None and not isinstance(priors, (list, tuple)):
+            raise TypeError(f"priors: expected a list of fhgraph prior objects, got {type(priors).__name__}")
+        priors = list(priors or [])
+        for p in priors:
+            if not hasattr(p, "factors"):
+                raise TypeError(f"priors: expected fhgraph prior objects, got {type(p).__name__}")
         if i > j:
+            # stored as (j, i) with the points swapped: each prior is re-expressed for the exchanged
+            # views (view 2's epipole becomes view 1's, a homography its inverse; fhgraph.priors)
+            bad = [type(p).__name__ for p in priors if not hasattr(p, "swapped")]
+            if bad:
+                raise TypeError(f"priors: the pair ({i}, {j}) is stored as ({j}, {i}) with its views exchanged, and "
+                                f"{bad[0]} cannot say what it means for exchanged views (it has no swapped()); "
+                                f"add the pair as ({j}, {i}) with the points and the prior in that order")
+            priors = [p.swapped() for p in priors]
             i, j, x_i, x_j = j, i, x_j, x_i
         if (int(i), int(j)) in self._pairs:
             raise ValueError(f"i, j: the pair ({i}, {j}) is already in the graph")
-        self._pairs[(int(i), int(j))] = _Pair(int(i), int(j), x_i, x_j, labels, tracks, list(priors or []))
+        self._pairs[(int(i), int(j))] = _Pair(int(i), int(j), x_i, x_j, labels, tracks, priors)
 
     # ----------------------------------------------------------------------------------------
     def _weights(self, pairs: list, weighting: str) -> dict:
@@ -242,10 +279,19 @@ class ViewGraph:
         """
         if not self._pairs:
             raise ValueError("ViewGraph: no pairs; add_pair first")
-        links = tuple(links)
+        if isinstance(links, str):  # one link type
+            links = (links,)
+        try:
+            links = tuple(links)
+        except TypeError:
+            raise TypeError(f"links: expected 'homography', 'transfer' or a list of them, got "
+                            f"{type(links).__name__}") from None
         bad = [k for k in links if k not in ("homography", "transfer")]
         if bad:
             raise ValueError(f"links: expected 'homography' and/or 'transfer', got {bad}")
+        a = min_transfer_angle
+        if isinstance(a, bool) or not isinstance(a, (int, float, np.integer, np.floating)) or not 0 <= a < 180:
+            raise ValueError(f"min_transfer_angle: expected a number of degrees in [0, 180), got {chk.plain(a)!r}")
         weighting = chk.check_choice(weighting, "weighting", ("none", "split", "track"))
         link_sigma = self.sigma if link_sigma is None else chk.check_sigma(link_sigma, "link_sigma")
         opts = as_options(options)
@@ -292,11 +338,14 @@ class ViewGraph:
             results[(P.i, P.j)] = res
             c0 += res.initial_cost
             c1 += res.final_cost
+        link_rms = lg.link_rms(out.values)
+        limit = {"homography": 3.0 * link_sigma, "transfer": 3.0 * self.sigma}
+        flagged = sorted(t for t, d in link_rms.items() if any(v > limit[kind] for kind, v in d.items()))
         return ViewGraphResult(pairs=results, status=out.status, iterations=out.iterations, initial_cost=c0,
                                final_cost=c1, link_cost=float(link_cost),
                                cost_history=[2.0 * c * self.sigma**2 for c in out.history],
                                links={"homography": len(lg.composition), "transfer": len(lg.transfer)},
-                               skipped=skipped)
+                               skipped=skipped, link_rms=link_rms, flagged=flagged)
 
     def _add_links(self, lg, pairs, index, singles, links, min_angle, skipped):
         succ: dict = {}  # view -> the later views it is paired with
@@ -317,6 +366,7 @@ class ViewGraph:
                         x = P.x1[P.labels == q]
                     lg.composition.append((p_ij, pij.plane_ids.index(q), p_jk, pjk.plane_ids.index(q),
                                            p_ik, pik.plane_ids.index(q), x))
+                    lg.triplets["homography"].append((i, j, k))
             if "transfer" in links:
                 Pik, Pjk = pairs[p_ik], pairs[p_jk]
                 if Pik.tracks is None or Pjk.tracks is None:
@@ -333,6 +383,7 @@ class ViewGraph:
                 xi, xj, xk = Pik.x1[a_idx], Pjk.x1[b_idx], Pik.x2[a_idx]
                 W = lnk.transfer_whitening(singles[p_ik].F, singles[p_jk].F, xi, xj)
                 lg.transfer.append((p_ik, p_jk, xi, xj, xk, W))
+                lg.triplets["transfer"].append((i, j, k))
 
     def _pair_result(self, P, pr, params0, params, lg, out) -> TwoViewResult:
         frame = pr.frame
@@ -346,7 +397,8 @@ class ViewGraph:
         _, c0 = cost_terms(F0, H0, pr.plane_ids, P.x1, P.x2, P.labels)
         res, c1 = cost_terms(F, Hs, pr.plane_ids, P.x1, P.x2, P.labels)
         e2 = frame.e2_to_pixels(pr.model.epipole(params))  # F^T e2 = 0 exactly
-        return TwoViewResult(F=F, H=dict(zip(pr.plane_ids, Hs)), e2=e2,
+        prior_cost = 2.0 * sum(f.error(out.values) for f in pr.prior_factors()) * self.sigma**2
+        return TwoViewResult(F=F, H=dict(zip(pr.plane_ids, Hs)), e2=e2, prior_cost=float(prior_cost),
                              labels=P.labels, inliers=np.ones(len(P.x1), bool), residuals=res, status=out.status,
                              iterations=out.iterations, initial_cost=c0, final_cost=c1,
                              cost_history=[2.0 * c * self.sigma**2 for c in out.history], method="joint",

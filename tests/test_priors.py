@@ -79,3 +79,20 @@ def test_bad_priors(scene):
         fhgraph.estimate(scene.x1, scene.x2, scene.labels, priors=[fhgraph.HomographyPrior(plane=5, H=np.eye(3), sigma=1)])
     with pytest.raises(TypeError, match="priors: expected fhgraph prior objects"):
         fhgraph.estimate(scene.x1, scene.x2, scene.labels, priors=[np.eye(3)])
+
+
+@pytest.mark.parametrize("method,parameterization", [("joint", "reduced"), ("joint", "full"), ("separate", "reduced")])
+def test_swapped_prior_factors_have_correct_jacobians(method, parameterization):
+    """The priors of a pair stored with its views exchanged (on e1, on H^-1) against central differences."""
+    from fhgraph.testing import max_jacobian_error
+
+    sc = simulate(2, sigma=1.0, rng=3)
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, method=method, parameterization=parameterization)
+    problem, params = r._state.problem, r._state.params
+    values = problem.values(params)
+    for prior in (fhgraph.EpipolePrior([10.0, 20.0], np.eye(2)).swapped(),
+                  fhgraph.EpipolePrior([1.0, 2.0, 0.01], 1e-4 * np.eye(2)).swapped(),
+                  fhgraph.HomographyPrior(0, np.linalg.inv(sc.H[0]), 1.0).swapped()):
+        (f,) = prior.factors(problem)
+        assert max_jacobian_error(f, values) < 1e-7
+        assert prior.swapped().swapped() == prior  # the round trip is the same prior

@@ -132,3 +132,128 @@ def test_track_weighting_is_calibrated_by_monte_carlo():
     err, cov = np.array(err), np.array(cov)
     ratio = np.mean([(err[:, q] ** 2).sum(1).mean() / np.trace(cov[:, q].mean(0)) for q in range(3)])
     assert 0.65 < ratio < 1.4  # 40 draws: about +-25% sampling spread; "none" gives 1.7, "split" 0.6
+
+
+# -- issue 14, item 3: a pair added as (j, i) keeps its priors on the right views ------------------
+def _e1(F):
+    v = np.linalg.svd(F)[2][-1]  # F e1 = 0
+    return v[:2] / v[2]
+
+
+@pytest.mark.parametrize("seed", [0, 2, 4])
+@pytest.mark.parametrize("homogeneous", [False, True])
+def test_reversed_pair_puts_the_epipole_prior_on_view_2_of_the_pair_as_given(seed, homogeneous):
+    """add_pair(1, 0, x_b, x_a) with a prior on e2 (the epipole in view a = 0) is estimate(x_b, x_a, prior)."""
+    from fhgraph.simulate import simulate
+
+    sc = simulate(1, sigma=1.0, rng=seed)
+    xa, xb, labels = sc.x1, sc.x2, sc.labels
+    e = np.linalg.svd(sc.F)[2][-1]  # the epipole in view a: sc.F e = 0
+    mean = e[:2] / e[2] + np.array([30.0, -20.0])  # 36 px from the truth, sigma 2 px: the prior moves it
+    prior = (fhgraph.EpipolePrior(np.r_[mean, 1.0], 1e-12 * np.eye(2)) if homogeneous else
+             fhgraph.EpipolePrior(mean, 4.0 * np.eye(2)))
+    ref = fhgraph.estimate(xb, xa, labels, priors=[prior])
+    g = fhgraph.ViewGraph()
+    g.add_pair(1, 0, xb, xa, labels, priors=[prior])
+    r = g.optimize(False).pairs[(0, 1)]
+    free = fhgraph.estimate(xb, xa, labels)
+    moved = np.linalg.norm(ref.e2[:2] / ref.e2[2] - free.e2[:2] / free.e2[2])
+    assert moved > 5.0  # the prior matters
+    # the same ML problem seen from the other side (the plane's Sampson error is not exactly symmetric)
+    assert np.linalg.norm(_e1(r.F) - ref.e2[:2] / ref.e2[2]) < 1e-3 * moved
+    assert r.prior_cost == pytest.approx(ref.prior_cost, rel=1e-2) and r.prior_cost > 0
+    assert r.final_cost == pytest.approx(ref.final_cost, rel=1e-2)
+
+
+def test_reversed_pair_puts_the_homography_prior_on_the_inverse():
+    sq = simulate_sequence(2, 1, sigma=1.0, rng=7)
+    xa, xb, labels = sq.x[0], sq.x[1], sq.labels
+    shift = np.array([[1, 0, 8.0], [0, 1, -5.0], [0, 0, 1]])
+    prior = fhgraph.HomographyPrior(0, shift @ sq.H(1, 0, 0), 0.3)  # view b -> view a, 9 px off
+    ref = fhgraph.estimate(xb, xa, labels, priors=[prior])
+    g = fhgraph.ViewGraph()
+    g.add_pair(1, 0, xb, xa, labels, priors=[prior])
+    r = g.optimize(False).pairs[(0, 1)]
+    m = labels == 0
+    free = fhgraph.estimate(xb, xa, labels)
+    moved = transfer_error(free.H[0], xb[m], project(np.hstack([ref.H[0], np.zeros((3, 1))]),
+                                                     np.column_stack([xb[m], np.ones(m.sum())])))
+    assert moved > 2.0
+    y = project(np.hstack([np.linalg.inv(r.H[0]), np.zeros((3, 1))]), np.column_stack([xb[m], np.ones(m.sum())]))
+    assert transfer_error(ref.H[0], xb[m], y) < 1e-3 * moved
+    assert r.prior_cost == pytest.approx(ref.prior_cost, rel=1e-2) and r.prior_cost > 0
+
+
+def test_pair_results_report_their_prior_cost():
+    sq = simulate_sequence(3, 1, sigma=1.0, rng=5)
+    g = build(sq, pairs=[(0, 1), (1, 2)])
+    g.add_pair(0, 2, sq.x[0], sq.x[2], sq.labels, tracks=np.arange(len(sq.labels)),
+               priors=[fhgraph.HomographyPrior(0, sq.H(0, 2, 0), 0.5)])
+    res = g.optimize(True)
+    ref = fhgraph.estimate(sq.x[0], sq.x[2], sq.labels, priors=[fhgraph.HomographyPrior(0, sq.H(0, 2, 0), 0.5)])
+    assert res.pairs[(0, 1)].prior_cost == 0.0
+    assert res.pairs[(0, 2)].prior_cost > 0.0
+    assert res.pairs[(0, 2)].prior_cost == pytest.approx(ref.prior_cost, rel=0.5)  # moved by the links
+
+
+def test_a_prior_that_cannot_be_swapped_is_refused_on_a_reversed_pair():
+    class Mine:
+        def factors(self, problem):
+            return []
+
+    sq = simulate_sequence(2, 1, sigma=1.0, rng=7)
+    g = fhgraph.ViewGraph()
+    g.add_pair(0, 1, sq.x[0], sq.x[1], sq.labels, priors=[Mine()])  # stored as given: fine
+    with pytest.raises(TypeError, match=r"^priors: the pair \(2, 1\) is stored as \(1, 2\) with its views "
+                                        r"exchanged, and Mine cannot say what it means"):
+        g.add_pair(2, 1, sq.x[0], sq.x[1], sq.labels, priors=[Mine()])
+
+
+# -- issue 14, validation -----------------------------------------------------------------------------
+def test_add_pair_and_optimize_arguments_are_checked():
+    sq = simulate_sequence(3, 1, sigma=1.0, rng=5)
+    g = fhgraph.ViewGraph()
+    with pytest.raises(TypeError, match="^priors: expected a list of fhgraph prior objects, got int$"):
+        g.add_pair(0, 1, sq.x[0], sq.x[1], sq.labels, priors=5)
+    with pytest.raises(TypeError, match="^priors: expected fhgraph prior objects, got str$"):
+        g.add_pair(0, 1, sq.x[0], sq.x[1], sq.labels, priors=["x"])
+    n = len(sq.labels)
+    with pytest.raises(ValueError, match=rf"^tracks: expected \({n},\) integer track ids, got dtype float64$"):
+        g.add_pair(0, 1, sq.x[0], sq.x[1], sq.labels, tracks=np.arange(n, dtype=float))
+    g = build(sq)
+    with pytest.raises(ValueError, match=r"^min_transfer_angle: expected a number of degrees in \[0, 180\), got nan$"):
+        g.optimize(True, min_transfer_angle=float("nan"))
+    with pytest.raises(TypeError, match="^links: expected 'homography', 'transfer' or a list of them, got int$"):
+        g.optimize(True, links=5)
+    with pytest.raises(ValueError, match=r"^links: expected 'homography' and/or 'transfer', got \['homographies'\]$"):
+        g.optimize(True, links="homographies")
+    one = g.optimize(True, links="homography")  # a single string is one link type
+    assert one.links == g.optimize(True, links=("homography",)).links and one.links["homography"] > 0
+
+
+def test_epipole_prior_arguments_name_themselves():
+    with pytest.raises(TypeError, match="^e2: expected numbers, got str 'ab'$"):
+        fhgraph.EpipolePrior("ab", np.eye(2))
+    with pytest.raises(TypeError, match="^cov: expected numbers, got str 'ab'$"):
+        fhgraph.EpipolePrior([1.0, 2.0], "ab")
+    with pytest.raises(TypeError, match="^H: expected numbers, got list"):
+        fhgraph.HomographyPrior(0, [[1, 2], [3]], 1.0)
+
+
+# -- issue 14, item 6: link residuals per triplet, flagged above 3 sigma --------------------------
+def test_inconsistent_tracks_are_flagged_by_their_link_residual():
+    sq = simulate_sequence(3, 2, sigma=1.0, step_degrees=20, rng=3)
+    n = len(sq.labels)
+    clean = build(sq).optimize(True, links=("homography", "transfer"))
+    assert clean.flagged == [] and set(clean.link_rms) == {(0, 1, 2)}
+    assert 0.3 < clean.link_rms[(0, 1, 2)]["transfer"] < 2.0  # about sigma for consistent tracks
+    g = fhgraph.ViewGraph()
+    tracks = np.arange(n)
+    off = np.flatnonzero(sq.labels < 0)
+    bad = tracks.copy()
+    bad[off] = np.roll(tracks[off], 1)  # pair (1, 2) joins each off-plane point to another one's track
+    for i, j in [(0, 1), (0, 2), (1, 2)]:
+        g.add_pair(i, j, sq.x[i], sq.x[j], sq.labels, tracks=bad if (i, j) == (1, 2) else tracks)
+    res = g.optimize(True, links=("homography", "transfer"))
+    assert res.flagged == [(0, 1, 2)]
+    assert res.link_rms[(0, 1, 2)]["transfer"] > 3.0
