@@ -98,7 +98,7 @@ class HomographySelection:
 
 
 def homography_selection(x1: np.ndarray, x2: np.ndarray, sigma: float | None = None, *,
-                         cap: bool = False) -> HomographySelection:
+                         cap: bool = False, max_points: int = 2000) -> HomographySelection:
     """Model selection (GRIC, Torr 1998) between one homography for all (N, 2) pixel matches x1, x2
     (N >= 8) and a fundamental matrix.
 
@@ -109,7 +109,10 @@ def homography_selection(x1: np.ndarray, x2: np.ndarray, sigma: float | None = N
     (measured: forward motion of 1.5 units at depth 12, 0.3 px noise, fits one homography at sigma
     1 px; the Corridor's adjacent pairs at sigma 2 px), while on planar data sigma_F is close to the
     true noise (0.93 of it at N = 60, the F fit absorbing some), so a right sigma is used as given.
-    cap: Torr's robust rho (for matches that may contain outliers).
+    cap: Torr's robust rho (for matches that may contain outliers). max_points: above this many
+    matches, a fixed random subset of max_points is used (the criteria's difference grows with N, so
+    2000 decide as clearly as more; measured at 100,000 matches on a loaded machine: 0.08 s against
+    0.44 s for all of them, the whole estimate taking 1.0 s in the same run).
 
     On noisy planar matches the homography wins because it explains each match with one dimension
     less (2 instead of 3 of the 4 coordinates): its criterion is lower by about N (log 4 - 1) - log(4N)
@@ -118,6 +121,9 @@ def homography_selection(x1: np.ndarray, x2: np.ndarray, sigma: float | None = N
     n = len(x1)
     if n < 8:
         raise ValueError(f"x1, x2: model selection between H and F needs at least 8 matches, got {n}")
+    if n > max_points:  # a fixed random subset (seed 0): the decision is as clear, at a fraction of the cost
+        keep = np.sort(np.random.default_rng(0).choice(n, max_points, replace=False))
+        x1, x2, n = x1[keep], x2[keep], max_points
     eF = sampson_F(eight_point(x1, x2), x1, x2)
     eH = sampson_H(dlt_homography(x1, x2), x1, x2)
     sigma_F = float(np.sqrt(np.sum(eF) / (n - 7))) if n > 7 else np.inf
