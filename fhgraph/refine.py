@@ -138,13 +138,13 @@ def _check_determined(x1, x2, labels, ids: list, model: type[PairModel]):
                     "plane, or add points that span the plane")
 
 
-def _check_not_one_homography(x1, x2, ids, sigma, robust):
+def _check_not_one_homography(x1, x2, ids, sigma, robust, F8=None):
     """DegenerateError when one homography explains all matches as well as F (GRIC, Torr 1998; see
     :func:`fhgraph.geometry.degeneracy.homography_selection`): noisy planar or pure-rotation data, where
     an estimated F would be arbitrary (noise-free data is caught by the rank tests before)."""
     if len(x1) < 8:
         return
-    sel = homography_selection(x1, x2, None if sigma == "estimate" else sigma, cap=robust is not None)
+    sel = homography_selection(x1, x2, None if sigma == "estimate" else sigma, cap=robust is not None, F=F8)
     if sel.homography:
         raise DegenerateError(
             f"the matches fit one homography as well as F: all points on one plane, or a pure rotation (GRIC "
@@ -252,6 +252,7 @@ class _Inputs:
     relief: object  # None, "estimate" or {plane id: tau_k px}
     F0: np.ndarray | None  # warm start
     H0: dict
+    F8: np.ndarray | None = None  # the normalized 8-point F of all matches (N >= 8)
 
 
 def _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust, relief) -> _Inputs:
@@ -262,19 +263,21 @@ def _check(x1, x2, labels, method, sigma, parameterization, initial, options, pr
     priors = _check_priors(priors, method)
     robust = _check_robust(robust, method)
     relief = _check_relief(relief, method, ids)
-    _check_not_one_homography(x1, x2, ids, sigma, robust)
+    # the normalized 8-point F of all matches: the degeneracy test and the initialization share it
+    F8 = eight_point(x1, x2) if len(x1) >= 8 else None
+    _check_not_one_homography(x1, x2, ids, sigma, robust, F8)
     F0, H0 = _parse_initial(initial, ids)
-    return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, relief, F0, H0)
+    return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, relief, F0, H0, F8)
 
 
 # -- 2. initialize -----------------------------------------------------------------------------------
 
-def _initial_F(x1, x2, labels, ids, Hs, fallback_only=False):
+def _initial_F(x1, x2, labels, ids, Hs, fallback_only=False, F8=None):
     """The 8-point F on all points when at least 8 lie on no plane; otherwise the best, by the Sampson
     cost (14) on all points, of the 8-point F and the plane-plus-parallax F of each plane."""
     cands = []
     if len(x1) >= 8 and not fallback_only:
-        cands.append(eight_point(x1, x2))
+        cands.append(eight_point(x1, x2) if F8 is None else F8)
         if np.sum(labels < 0) >= 8:
             return cands[0]
     for pid, H in zip(ids, Hs):
@@ -297,10 +300,10 @@ def _linear_estimates(c: _Inputs):
     if c.F0 is not None:
         return (normalize_matrix(c.F0) if c.model is None else c.F0), Hs
     if c.model is None:  # NORM: the 8-point F where it can be had
-        return (eight_point(x1, x2) if len(x1) >= 8 else _initial_F(x1, x2, labels, ids, Hs, True)), Hs
+        return (c.F8 if len(x1) >= 8 else _initial_F(x1, x2, labels, ids, Hs, True)), Hs
     if c.model.independent and len(x1) >= 8:
-        return eight_point(x1, x2), Hs
-    return _initial_F(x1, x2, labels, ids, Hs), Hs
+        return c.F8, Hs
+    return _initial_F(x1, x2, labels, ids, Hs, F8=c.F8), Hs
 
 
 def _initialize(c: _Inputs, F0, Hs) -> tuple[PairProblem, dict]:

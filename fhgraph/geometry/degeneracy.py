@@ -98,18 +98,20 @@ class HomographySelection:
 
 
 def homography_selection(x1: np.ndarray, x2: np.ndarray, sigma: float | None = None, *,
-                         cap: bool = False, max_points: int = 2000) -> HomographySelection:
+                         cap: bool = False, max_points: int = 2000, F: np.ndarray | None = None) -> HomographySelection:
     """Model selection (GRIC, Torr 1998) between one homography for all (N, 2) pixel matches x1, x2
     (N >= 8) and a fundamental matrix.
 
-    The fits are the normalized DLT H and 8-point F on all matches; their Sampson errors (15) and (14)
+    The fits are the normalized DLT H (its null vector from the normal equations: the test needs
+    the fit's Sampson errors, not a precise H) and 8-point F on all matches; their Sampson errors (15) and (14)
     enter :func:`gric`. sigma: the noise of the points, pixels; None estimates it from the F fit
     (F explains the matches whether or not they are planar): sigma_F^2 = sum (14) / (N - 7). A given
     sigma is used up to SIGMA_CAP * sigma_F: an overstated sigma makes real parallax look like noise
     (measured: forward motion of 1.5 units at depth 12, 0.3 px noise, fits one homography at sigma
     1 px; the Corridor's adjacent pairs at sigma 2 px), while on planar data sigma_F is close to the
     true noise (0.93 of it at N = 60, the F fit absorbing some), so a right sigma is used as given.
-    cap: Torr's robust rho (for matches that may contain outliers). max_points: above this many
+    cap: Torr's robust rho (for matches that may contain outliers). F: the 8-point F of all the
+    matches when the caller has it already (it is not recomputed). max_points: above this many
     matches, a fixed random subset of max_points is used (the criteria's difference grows with N, so
     2000 decide as clearly as more; measured at 100,000 matches on a loaded machine: 0.08 s against
     0.44 s for all of them, the whole estimate taking 1.0 s in the same run).
@@ -124,8 +126,8 @@ def homography_selection(x1: np.ndarray, x2: np.ndarray, sigma: float | None = N
     if n > max_points:  # a fixed random subset (seed 0): the decision is as clear, at a fraction of the cost
         keep = np.sort(np.random.default_rng(0).choice(n, max_points, replace=False))
         x1, x2, n = x1[keep], x2[keep], max_points
-    eF = sampson_F(eight_point(x1, x2), x1, x2)
-    eH = sampson_H(dlt_homography(x1, x2), x1, x2)
+    eF = sampson_F(eight_point(x1, x2) if F is None else F, x1, x2)
+    eH = sampson_H(dlt_homography(x1, x2, gram=True), x1, x2)
     sigma_F = float(np.sqrt(np.sum(eF) / (n - 7))) if n > 7 else np.inf
     sigma = sigma_F if sigma is None else min(float(sigma), SIGMA_CAP * sigma_F)
     sigma = max(float(sigma), 1e-12 * max(float(np.ptp(x1)), float(np.ptp(x2)), 1.0))

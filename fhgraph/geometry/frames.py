@@ -8,6 +8,7 @@ F_n = T2^-T F T1^-1 and H_n = T2 H T1^-1, and back F = T2^T F_n T1, H = T2^-1 H_
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -35,11 +36,11 @@ class Frame:
         """The frame of :func:`common_scale_transforms` of (N, 2) pixel points x1, x2."""
         return cls(*common_scale_transforms(x1, x2))
 
-    @property
+    @cached_property
     def iT1(self) -> np.ndarray:
         return np.linalg.inv(self.T1)
 
-    @property
+    @cached_property
     def iT2(self) -> np.ndarray:
         return np.linalg.inv(self.T2)
 

@@ -21,13 +21,17 @@ def enforce_rank2(F: np.ndarray) -> np.ndarray:
     return U @ np.diag([S[0], S[1], 0.0]) @ Vt
 
 
-def _right_null_vector(M: np.ndarray) -> np.ndarray:
+def _right_null_vector(M: np.ndarray, gram: bool = False) -> np.ndarray:
     """The right singular vector of the least singular value of M (n, 9), n >= 1.
 
     A tall M (over 1000 rows) is first reduced to the 9 x 9 triangle R of its QR factorization
     (M^T M = R^T R: the same singular values and right singular vectors, with Householder's backward
     stability): about half the time of an SVD of M, which would also form its n x 9 left singular
-    vectors (below 1000 rows the extra call costs more than it saves)."""
+    vectors (below 1000 rows the extra call costs more than it saves). ``gram=True``: the eigenvector
+    of the least eigenvalue of M^T M (a tenth of the time; squares M's condition number, so only for
+    callers that need no more than a rough fit, such as a model-selection test)."""
+    if gram:
+        return np.linalg.eigh(M.T @ M)[1][:, 0]
     if len(M) > 1000:
         M = np.linalg.qr(M, mode="r")
     _, _, Vt = np.linalg.svd(M, full_matrices=len(M) < 9)
@@ -49,8 +53,9 @@ def eight_point(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     return normalize_matrix(similarity(c2, s2).T @ F @ similarity(c1, s1))  # F in pixels: T2^T F T1
 
 
-def dlt_homography(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-    """Normalized DLT H from (N, 2) pixel points, N >= 4; x2 ~ H x1, unit norm."""
+def dlt_homography(x1: np.ndarray, x2: np.ndarray, gram: bool = False) -> np.ndarray:
+    """Normalized DLT H from (N, 2) pixel points, N >= 4; x2 ~ H x1, unit norm. ``gram``: the null
+    vector from the normal equations (faster, less accurate; see :func:`_right_null_vector`)."""
     p1, c1, s1 = hartley_parts(x1)
     p2, c2, s2 = hartley_parts(x2)
     n = len(p1)
@@ -65,7 +70,7 @@ def dlt_homography(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     M[1, :, 0, 2] = 1.0
     M[1, :, 2, :2] = -p2[:, 0:1] * p1
     M[1, :, 2, 2] = -p2[:, 0]
-    H = _right_null_vector(M.reshape(2 * n, 9)).reshape(3, 3)
+    H = _right_null_vector(M.reshape(2 * n, 9), gram).reshape(3, 3)
     # H in pixels: T2^-1 H T1, T2^-1 = [[1/s, 0, c], [0, 1/s, c], [0, 0, 1]]
     iT2 = np.array([[1.0 / s2, 0.0, c2[0]], [0.0, 1.0 / s2, c2[1]], [0.0, 0.0, 1.0]])
     return normalize_matrix(iT2 @ H @ similarity(c1, s1))
