@@ -102,10 +102,13 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
         relief: how far each plane's points may lie off their plane's homography, along their
             epipolar lines (:mod:`fhgraph.geometry.relief`): 0.0 = the paper's model (flat planes);
             a number of pixels for every plane or a dict plane id -> pixels; "estimate": tau_k of
-            each plane from its own points (kept at 0 unless the F(n, n) test at level
-            ``fhgraph.refine.RELIEF_LEVEL`` says the plane is not flat). The relief only adds
-            variance along each plane point's epipolar direction, so its epipolar information is
-            kept. ``result.relief`` gives tau_k. Only for method="joint".
+            each plane from its own points by variance components (kept at 0 unless an F test at
+            level ``fhgraph.refine.RELIEF_LEVEL`` says the plane is not flat; shrunk toward the
+            pair's pooled relief; :func:`fhgraph.geometry.relief.estimate_reliefs`). The relief only
+            adds variance along each plane point's epipolar direction, so its epipolar information
+            is kept. ``result.relief`` gives tau_k. Only for method="joint" (any parameterization,
+            also with K). A given tau far above sigma (tens of sigma) leaves v_k weakly determined
+            and slows Levenberg-Marquardt.
         detection: with labels=None, a :class:`fhgraph.PlaneDetectionOptions` or a dict of its field
             names (the probability level and the smallest plane are ``AUTO_LEVEL`` and
             ``AUTO_MIN_POINTS``).

@@ -381,11 +381,11 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs) -> tuple[PairPro
     I - c_k u u^T along its relief directions u, re-estimated at each solution ("estimate": tau_k by
     variance components at RELIEF_LEVEL, shrunk across the pair's planes; a number: tau_k given,
     against the noise sigma or, with sigma="estimate", the plane's own across scale) and solved
-    again, until every plane's whitening strength c_k changes by less than _RELIEF_SETTLED (its
-    along weight by less than 2%) or _RELIEF_ROUNDS solves."""
+    again, until every plane's whitening changes by less than _RELIEF_SETTLED (strength c_k and the
+    turn of its directions; the along weights by less than 2%) or _RELIEF_ROUNDS solves."""
     data, s = problem.data, problem.frame.s
     masks = data.masks()[1]
-    applied, strength = {pid: 0.0 for pid in c.ids}, {}  # the tau_k and c_k of the problem's whitening
+    applied, strength, dirs = {pid: 0.0 for pid in c.ids}, {}, {}  # tau_k, c_k and u of the problem's whitening
     its = 0
     for round_ in range(_RELIEF_ROUNDS + 1):
         params = problem.read(out.values)
@@ -403,13 +403,16 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs) -> tuple[PairPro
                 noise2 = estimate_relief(R[k], us[k], RELIEF_LEVEL).s2 / s**2 if c.sigma == "estimate" else c.sigma**2
                 ratios[k], taus[pid] = (tau * tau / noise2 if noise2 > 0 else 0.0), tau
         new = {k: whitening_strength(r2) for k, r2 in ratios.items() if r2 > 0}
-        if new.keys() == strength.keys() and all(abs(new[k] - strength[k]) < _RELIEF_SETTLED for k in new):
+        # the whitening I - c u u^T moves by |c - c_old| plus about c |sin| of the directions' turn
+        if new.keys() == strength.keys() and all(
+                abs(new[k] - strength[k]) + new[k] * np.abs(us[k][:, 0] * dirs[k][:, 1] - us[k][:, 1] * dirs[k][:, 0]).max()
+                < _RELIEF_SETTLED for k in new):
             break  # settled (or flat everywhere: the paper's model, no extra solve)
         if round_ == _RELIEF_ROUNDS:
             break
         W = {k: relief_whitening(us[k], ratios[k]) for k in new}
         problem = problem.replace(noise=problem.noise.with_whitening(W))
-        applied, strength = taus, new
+        applied, strength, dirs = taus, new, {k: us[k] for k in new}
         out = solve(problem.graph(), out.values, c.options)
         its += out.iterations
     return problem, out, its, applied

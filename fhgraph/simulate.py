@@ -27,7 +27,7 @@ import numpy as np
 from ._checks import as_rng
 from .geometry import fundamental_from_cameras, homography_from_plane, project, sampson_H
 
-__all__ = ["Scene", "SequenceScene", "simulate", "simulate_sequence"]
+__all__ = ["Scene", "SequenceScene", "displace_relief", "simulate", "simulate_sequence"]
 
 
 @dataclass
@@ -107,6 +107,30 @@ def _draw_points(rng, centres, n_planes, points_per_plane, off_plane_points):
     return np.vstack(pts), np.concatenate(labs).astype(int), planes
 
 
+def displace_relief(X: np.ndarray, labels: np.ndarray, planes: dict, P1: np.ndarray, P2: np.ndarray, H: dict,
+                    relief: float, rng) -> np.ndarray:
+    """(N, 3) world points X with each plane's points moved along its normal by N(0, d_k^2), d_k such
+    that the RMS Sampson distance (15) of their projections by P1, P2 to the plane's homography H[k]
+    is ``relief`` pixels (the Sampson distance is linear in a small displacement: a small probe is
+    scaled to the target, then once more for the slight nonlinearity)."""
+    X = np.array(X, dtype=float)
+    rng = as_rng(rng)
+    for k, pi in planes.items():
+        m = labels == k
+        d = rng.standard_normal(int(m.sum()))
+        n = pi[:3]
+
+        def rms(scale):
+            Y = X[m] + scale * d[:, None] * n
+            return float(np.sqrt(np.mean(sampson_H(H[k], project(P1, Y), project(P2, Y)))))
+
+        probe = 1e-4 * max(float(np.ptp(X[m], axis=0).max()), 1e-12)
+        scale = probe * relief / rms(probe)
+        scale *= relief / rms(scale)
+        X[m] = X[m] + scale * d[:, None] * n
+    return X
+
+
 def simulate(
     n_planes: int = 1,
     *,
@@ -172,21 +196,7 @@ def simulate(
     F = fundamental_from_cameras(P1, P2)
     H = {k: homography_from_plane(P1, P2, pi) for k, pi in planes.items()}
     if relief > 0:
-        X = X.copy()
-        for k, pi in planes.items():
-            m = labels == k
-            d = rng.standard_normal(int(m.sum()))
-            n = pi[:3]
-
-            def rms(scale):
-                Y = X[m] + scale * d[:, None] * n
-                return float(np.sqrt(np.mean(sampson_H(H[k], project(P1, Y), project(P2, Y)))))
-
-            # the Sampson distance is linear in a small displacement: scale a small probe to the target
-            probe = 1e-4 * max(float(np.ptp(X[m], axis=0).max()), 1e-12)
-            scale = probe * relief / rms(probe)
-            scale *= relief / rms(scale)  # one more step for the slight nonlinearity
-            X[m] = X[m] + scale * d[:, None] * n
+        X = displace_relief(X, labels, planes, P1, P2, H, relief, rng)
         x1t, x2t = project(P1, X), project(P2, X)
     return Scene(
         x1=x1t + sigma * rng.standard_normal(x1t.shape),

@@ -183,11 +183,18 @@ class ViewGraph:
     Args:
         sigma: noise of the image points, pixels.
         parameterization: "reduced" or "full", for every pair.
+        relief: the relief of each pair's planes, as for :func:`fhgraph.estimate` (0.0: flat, the
+            paper's model; a number of pixels; "estimate": each pair's planes from their points).
+            Each pair keeps the whitening of its own estimate in the linked graph.
     """
 
-    def __init__(self, *, sigma=1.0, parameterization: str = "reduced"):
+    def __init__(self, *, sigma=1.0, parameterization: str = "reduced", relief=0.0):
         self.sigma = chk.check_sigma(sigma)
         self.parameterization = chk.check_choice(parameterization, "parameterization", ("reduced", "full"))
+        if isinstance(relief, dict):
+            raise ValueError("relief: a ViewGraph takes a number of pixels or 'estimate' (plane ids differ between "
+                             "pairs)")
+        self.relief = relief
         self._pairs: dict = {}
 
     @property
@@ -302,7 +309,8 @@ class ViewGraph:
         for p, P in enumerate(pairs):
             try:
                 r = estimate_labelled(P.x1, P.x2, P.labels, method="joint", sigma=self.sigma,
-                                      parameterization=self.parameterization, options=opts, priors=P.priors)
+                                      parameterization=self.parameterization, options=opts, priors=P.priors,
+                                      relief=self.relief)
             except ValueError as exc:
                 raise type(exc)(f"pair ({P.i}, {P.j}): {exc}") from exc
             pr = r._state.problem.on_pair(p)
@@ -334,7 +342,7 @@ class ViewGraph:
         link_cost = 2.0 * (graph.error(out.values) - data_graph.error(out.values)) * self.sigma**2
         results, c0, c1 = {}, 0.0, 0.0
         for p, (P, pr) in enumerate(zip(pairs, problems)):
-            res = self._pair_result(P, pr, params[p], final[p], lg, out)
+            res = self._pair_result(P, pr, params[p], final[p], lg, out, singles[p].relief)
             results[(P.i, P.j)] = res
             c0 += res.initial_cost
             c1 += res.final_cost
@@ -385,7 +393,7 @@ class ViewGraph:
                 lg.transfer.append((p_ik, p_jk, xi, xj, xk, W))
                 lg.triplets["transfer"].append((i, j, k))
 
-    def _pair_result(self, P, pr, params0, params, lg, out) -> TwoViewResult:
+    def _pair_result(self, P, pr, params0, params, lg, out, relief) -> TwoViewResult:
         frame = pr.frame
 
         def to_pixels(p):
@@ -402,7 +410,7 @@ class ViewGraph:
                              labels=P.labels, inliers=np.ones(len(P.x1), bool), residuals=res, status=out.status,
                              iterations=out.iterations, initial_cost=c0, final_cost=c1,
                              cost_history=[2.0 * c * self.sigma**2 for c in out.history], method="joint",
-                             parameterization=self.parameterization, sigma=self.sigma,
+                             parameterization=self.parameterization, sigma=self.sigma, relief=dict(relief),
                              _state=Solution(pr, params, linked=lg))
 
 

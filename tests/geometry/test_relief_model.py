@@ -1,0 +1,132 @@
+"""fhgraph/geometry/relief.py: the relief direction, its whitening and the variance-components estimate."""
+
+import numpy as np
+import pytest
+
+from fhgraph.geometry import project
+from fhgraph.geometry.relief import (
+    estimate_relief,
+    estimate_reliefs,
+    relief_components,
+    relief_directions,
+    relief_whitening,
+    whitening_strength,
+)
+from fhgraph.geometry.sampson import HomographyTerm, sampson_H
+from fhgraph.simulate import displace_relief, simulate
+
+
+def plane_points(sc, k=0):
+    m = sc.labels == k
+    return sc.x1[m], sc.x2[m]
+
+
+def test_noise_free_relief_lies_along_the_relief_direction_only():
+    """Points displaced off their plane in depth keep their epipolar constraint: their homography
+    residual has no component across the relief direction (to first order: here 1e-9 of it)."""
+    for seed in range(5):
+        sc = simulate(2, sigma=0.0, relief=1.0, rng=seed)
+        x1, x2 = sc.x1_true[sc.labels == 0], sc.x2_true[sc.labels == 0]
+        b, a = relief_components(HomographyTerm(x1, x2).residuals(sc.H[0]), relief_directions(sc.F, sc.H[0], x1, x2))
+        assert np.abs(a).max() < 1e-6 * np.abs(b).max()
+        # and the along component is the Sampson distance of (15) itself
+        np.testing.assert_allclose(b * b, sampson_H(sc.H[0], x1, x2), rtol=1e-6)
+
+
+def test_relief_directions_do_not_depend_on_which_view_is_called_1():
+    """Swapping the views (F^T, H^-1) gives the same relief magnitudes: |b| agrees to first order."""
+    sc = simulate(1, sigma=0.0, relief=0.5, rng=3)
+    x1, x2 = sc.x1_true[sc.labels == 0], sc.x2_true[sc.labels == 0]
+    b12, _ = relief_components(HomographyTerm(x1, x2).residuals(sc.H[0]), relief_directions(sc.F, sc.H[0], x1, x2))
+    Hi = np.linalg.inv(sc.H[0])
+    b21, _ = relief_components(HomographyTerm(x2, x1).residuals(Hi), relief_directions(sc.F.T, Hi, x2, x1))
+    np.testing.assert_allclose(np.abs(b21), np.abs(b12), rtol=2e-2)
+
+
+def test_whitening_is_the_inverse_square_root_of_the_relief_covariance(rng):
+    u = rng.normal(size=(20, 2))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    for ratio2 in (0.0, 0.3, 4.0, 1e6):
+        W = relief_whitening(u, ratio2)
+        C = np.eye(2) + ratio2 * u[:, :, None] * u[:, None, :]  # covariance in units of sigma^2
+        np.testing.assert_allclose(np.einsum("iba,ibc,icd->iad", W, C, W), np.broadcast_to(np.eye(2), C.shape),
+                                   atol=1e-9)
+        assert whitening_strength(ratio2) == pytest.approx(1 - 1 / np.sqrt(1 + ratio2))
+
+
+def _fitted_plane(sc, k=0):
+    """Residuals of plane k at its own DLT-free true H and the true F (the estimate's use is tested in
+    tests/test_relief.py; here the statistics alone): (2, N) rows and (N, 2) directions."""
+    x1, x2 = plane_points(sc, k)
+    return HomographyTerm(x1, x2).residuals(sc.H[k]), relief_directions(sc.F, sc.H[k], x1, x2)
+
+
+def test_flat_planes_are_called_flat_at_the_test_level():
+    """With the true H (nothing fitted: fitted=0) the test is exact up to the trim: a flat plane gets
+    tau = 0 in about 99% of cases at level 0.99 (at least 97% in 600 planes)."""
+    kept = []
+    for seed in range(600):
+        sc = simulate(1, sigma=1.0, points_per_plane=30, rng=seed)
+        r, u = _fitted_plane(sc)
+        kept.append(estimate_relief(r, u, 0.99, fitted=0).tau2 == 0)
+    assert np.mean(kept) >= 0.97
+
+
+def test_relief_is_found_and_measured_in_its_units():
+    """tau = 1 px under 0.5 px noise with 40 points is found every time; its estimate is within 15%."""
+    taus, noise = [], []
+    for seed in range(60):
+        sc = simulate(1, sigma=0.5, points_per_plane=40, relief=1.0, rng=seed)
+        r, u = _fitted_plane(sc)
+        e = estimate_relief(r, u, 0.99, fitted=0)
+        assert e.tau2 > 0
+        taus.append(np.sqrt(e.tau2))
+        noise.append(np.sqrt(e.s2))
+    assert np.median(taus) == pytest.approx(1.0, rel=0.1)
+    assert np.median(noise) == pytest.approx(0.5, rel=0.1)  # the across scale is the noise alone
+
+
+def test_a_few_gross_errors_do_not_make_a_flat_plane_rough():
+    """3 of 30 points slid 15 sigma along their epipolar lines (a corner on an edge): trimmed."""
+    false = 0
+    for seed in range(100):
+        sc = simulate(1, sigma=1.0, points_per_plane=30, rng=seed)
+        x1, x2 = plane_points(sc)
+        x2 = x2.copy()
+        l2 = np.column_stack([x1, np.ones(len(x1))]) @ sc.F.T
+        d = np.column_stack([l2[:, 1], -l2[:, 0]])
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        x2[:3] += 15.0 * d[:3]
+        e = estimate_relief(HomographyTerm(x1, x2).residuals(sc.H[0]), relief_directions(sc.F, sc.H[0], x1, x2),
+                            0.99, fitted=0)
+        false += e.tau2 > 0
+        assert e.kept <= 28
+    assert false <= 5
+
+
+def test_shrinkage_keeps_flat_planes_flat_and_pulls_rough_ones_together(rng):
+    sc = simulate(3, sigma=0.5, points_per_plane=25, relief=0.0, rng=4)
+    flat = [_fitted_plane(sc, k) for k in range(3)]
+    plain = [estimate_relief(r, u) for r, u in flat]
+    pooled = estimate_reliefs(*zip(*flat))
+    assert [p.tau2 == 0 for p in plain] == [p.tau2 == 0 for p in pooled]
+    rough = simulate(3, sigma=0.5, points_per_plane=25, relief=1.0, rng=5)
+    planes = [_fitted_plane(rough, k) for k in range(3)]
+    alone = [estimate_relief(r, u, fitted=0) for r, u in planes]
+    shrunk = estimate_reliefs(*zip(*planes), fitted=0)
+    ratio = lambda es: np.log1p([e.ratio2 for e in es])  # log of (s^2 + tau^2) / s^2, what is shrunk
+    assert all(e.tau2 > 0 for e in shrunk)
+    assert np.ptp(ratio(shrunk)) <= np.ptp(ratio(alone)) + 1e-12
+    pooled = np.log(sum(e.sum_b2 for e in alone) / sum(e.dof_b for e in alone)
+                    / (sum(e.sum_a2 for e in alone) / sum(e.kept for e in alone)))
+    assert np.all(np.abs(ratio(shrunk) - pooled) <= np.abs(ratio(alone) - pooled) + 1e-12)  # toward the pool
+
+
+def test_displace_relief_gives_the_requested_rms_sampson_distance():
+    sc = simulate(2, sigma=0.0, rng=8)
+    X = displace_relief(sc.X, sc.labels, sc.planes, sc.P1, sc.P2, sc.H, 0.4, np.random.default_rng(0))
+    for k in sc.H:
+        m = sc.labels == k
+        rms = np.sqrt(np.mean(sampson_H(sc.H[k], project(sc.P1, X[m]), project(sc.P2, X[m]))))
+        assert rms == pytest.approx(0.4, rel=1e-3)
+    np.testing.assert_array_equal(X[sc.labels < 0], sc.X[sc.labels < 0])
