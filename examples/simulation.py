@@ -30,9 +30,15 @@ is reproducible and a setting does not depend on the number of trials of the oth
 plane is degenerate for an estimator (:class:`fhgraph.DegenerateError`) is redrawn; redraws are
 counted in the outputs.
 
+With ``--relief R`` every plane has relief R sigma (the RMS distance of its noise-free points to
+its homography, :func:`fhgraph.simulate.simulate`) and a fourth method is estimated: ``relief``, the
+joint model with each plane's relief estimated (``relief="estimate"``); the full relief study with
+bootstrap intervals against these methods is ``benchmarks/bench_relief.py``.
+
 Run::
 
     PYTHONPATH=. python3 examples/simulation.py --trials 100 --out out/simulation   # from the repo root
+    PYTHONPATH=. python3 examples/simulation.py --trials 100 --relief 1 --out out/simulation_relief
 """
 
 from __future__ import annotations
@@ -52,8 +58,17 @@ from fhgraph.simulate import simulate
 N_PLANES = (1, 2, 3, 4)
 SIGMAS = (0.5, 1.0, 1.5, 2.0, 2.5)
 METHODS = ("joint", "separate", "linear")
-LABELS = {"joint": "joint (SIMU)", "separate": "separate (LM)", "linear": "linear (NORM)"}
-MARKERS = {"joint": "o", "separate": "s", "linear": "^"}
+LABELS = {"joint": "joint (SIMU)", "separate": "separate (LM)", "linear": "linear (NORM)",
+          "relief": "joint, relief estimated"}
+MARKERS = {"joint": "o", "separate": "s", "linear": "^", "relief": "D"}
+#: the estimate arguments of each method ("relief": the joint model with each plane's relief estimated)
+KWARGS = {"joint": {"method": "joint"}, "separate": {"method": "separate"}, "linear": {"method": "linear"},
+          "relief": {"method": "joint", "relief": "estimate"}}
+
+
+def methods_for(relief: float) -> tuple:
+    """The methods of a run: the paper's three, and "relief" when the scenes have relief."""
+    return METHODS + (("relief",) if relief > 0 else ())
 CSV_FIELDS = ("n_planes", "sigma", "method", "trials", "redraws", "H_median", "H_mean", "F_median", "F_mean",
               "compat_median", "not_converged", "H_ratio_lo", "H_ratio_hi", "F_ratio_lo", "F_ratio_hi",
               "F_joint_better")
@@ -80,24 +95,25 @@ def paired_ratio_interval(a: np.ndarray, b: np.ndarray, rng: np.random.Generator
     return float(lo), float(hi)
 
 
-def run_trial(n_planes: int, sigma: float, seed_key: tuple) -> tuple[dict, int]:
+def run_trial(n_planes: int, sigma: float, seed_key: tuple, relief: float = 0.0) -> tuple[dict, int]:
     """Estimate one scene by every method.
 
     Args:
         n_planes: number of planes of the scene.
         sigma: noise standard deviation, pixels.
         seed_key: tuple of non-negative ints seeding the scene; an attempt counter is appended.
+        relief: each plane's relief in units of sigma (``simulate(relief=relief * sigma)``).
 
     Returns:
         ({method: {"H": list of eq. (17) errors (pixels, one per plane), "F": eq. (18) error
         (pixels), "compat": max over planes of the compatibility, "converged": bool}}, redraws).
     """
     for attempt in range(100):
-        sc = simulate(n_planes, sigma=sigma, rng=np.random.default_rng([*seed_key, attempt]))
+        sc = simulate(n_planes, sigma=sigma, relief=relief * sigma, rng=np.random.default_rng([*seed_key, attempt]))
         out = {}
         try:
-            for method in METHODS:
-                r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, method=method, sigma=sigma)
+            for method in methods_for(relief):
+                r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=sigma, **KWARGS[method])
                 h_err = [transfer_error(r.H[k], sc.x1_true[sc.labels == k], sc.x2_true[sc.labels == k])
                          for k in sorted(r.H)]
                 out[method] = {
@@ -112,17 +128,17 @@ def run_trial(n_planes: int, sigma: float, seed_key: tuple) -> tuple[dict, int]:
     raise RuntimeError(f"run_trial: 100 degenerate scenes in a row for n_planes={n_planes}, sigma={sigma}")
 
 
-def run(trials: int, seed: int, progress: bool = True) -> list[dict]:
+def run(trials: int, seed: int, progress: bool = True, relief: float = 0.0) -> list[dict]:
     """All settings; one summary row per (n_planes, sigma, method), errors in pixels."""
     rows = []
     for n in N_PLANES:
         for si, sigma in enumerate(SIGMAS):
-            acc = {m: {"H": [], "F": [], "compat": [], "nc": 0} for m in METHODS}
+            acc = {m: {"H": [], "F": [], "compat": [], "nc": 0} for m in methods_for(relief)}
             redraws = 0
             for t in range(trials):
-                res, extra = run_trial(n, sigma, (seed, n, si, t))
+                res, extra = run_trial(n, sigma, (seed, n, si, t), relief)
                 redraws += extra
-                for m in METHODS:
+                for m in methods_for(relief):
                     acc[m]["H"].extend(res[m]["H"])
                     acc[m]["F"].append(res[m]["F"])
                     acc[m]["compat"].append(res[m]["compat"])
@@ -135,7 +151,7 @@ def run(trials: int, seed: int, progress: bool = True) -> list[dict]:
                 extra["H_ratio_lo"], extra["H_ratio_hi"] = paired_ratio_interval(Hj, Hs, rng)
                 extra["F_ratio_lo"], extra["F_ratio_hi"] = paired_ratio_interval(Fj, Fs, rng)
                 extra["F_joint_better"] = int(np.sum(Fj < Fs))
-            for m in METHODS:
+            for m in methods_for(relief):
                 a = acc[m]
                 rows.append({
                     "n_planes": n, "sigma": sigma, "method": m, "trials": trials, "redraws": redraws,
@@ -145,7 +161,7 @@ def run(trials: int, seed: int, progress: bool = True) -> list[dict]:
                     **(extra if m == "joint" else {}),
                 })
             if progress:
-                j, s = (next(r for r in rows[-3:] if r["method"] == k) for k in ("joint", "separate"))
+                j, s = (next(r for r in rows[-len(acc):] if r["method"] == k) for k in ("joint", "separate"))
                 print(f"n={n} sigma={sigma}: H joint/separate {j['H_median'] / s['H_median']:.3f}, "
                       f"F joint/separate {j['F_median'] / s['F_median']:.3f}", flush=True)
     return rows
@@ -157,6 +173,7 @@ def _row(rows, n, sigma, method):
 
 def markdown(rows: list[dict], trials: int, seed: int, seconds: float) -> str:
     """The results as Markdown tables (errors in pixels)."""
+    methods = tuple(dict.fromkeys(r["method"] for r in rows))
     lines = [
         f"# Simulation of Chen & Suter (2009), Fig. 3 - {trials} trials per setting, seed {seed}",
         "",
@@ -192,7 +209,7 @@ def markdown(rows: list[dict], trials: int, seed: int, seconds: float) -> str:
               "|---:|---:|:---|---:|---:|---:|---:|"]
     for n in N_PLANES:
         for sigma in SIGMAS:
-            for m in METHODS:
+            for m in methods:
                 r = _row(rows, n, sigma, m)
                 lines.append(f"| {n} | {sigma:.1f} | {m} | {r['H_median']:.4f} | {r['H_mean']:.4f} | "
                              f"{r['F_median']:.4f} | {r['F_mean']:.4f} |")
@@ -214,11 +231,12 @@ def plot(rows: list[dict], path: Path, trials: int) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    methods = tuple(dict.fromkeys(r["method"] for r in rows))
     fig, axes = plt.subplots(2, len(N_PLANES), figsize=(4 * len(N_PLANES), 7), sharex=True)
     for c, n in enumerate(N_PLANES):
         for r, (key, name) in enumerate((("H_median", "H error (17)"), ("F_median", "F error (18)"))):
             ax = axes[r, c]
-            for m in METHODS:
+            for m in methods:
                 ax.plot(SIGMAS, [_row(rows, n, s, m)[key] for s in SIGMAS], marker=MARKERS[m], label=LABELS[m])
             ax.grid(alpha=0.3)
             if r == 0:
@@ -241,6 +259,9 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--out", type=Path, default=Path("out/simulation"), help="output directory")
     ap.add_argument("--seed", type=int, default=0, help="base seed (non-negative)")
     ap.add_argument("--quiet", action="store_true", help="no per-setting progress lines")
+    ap.add_argument("--relief", type=float, default=0.0,
+                    help="each plane's relief in units of sigma (simulate(relief=)); > 0 adds the method 'relief' "
+                         "(joint, relief='estimate')")
     args = ap.parse_args(argv)
     if args.trials < 1:
         ap.error(f"--trials: expected a positive integer, got {args.trials}")
@@ -248,7 +269,9 @@ def main(argv=None) -> list[dict]:
         ap.error(f"--seed: expected a non-negative integer, got {args.seed}")
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    rows = run(args.trials, args.seed, progress=not args.quiet)
+    if not (math.isfinite(args.relief) and args.relief >= 0):
+        ap.error(f"--relief: expected a finite number >= 0, got {args.relief}")
+    rows = run(args.trials, args.seed, progress=not args.quiet, relief=args.relief)
     seconds = time.perf_counter() - t0
     bad = [r for r in rows if not all(math.isfinite(r[k]) for k in ("H_median", "F_median", "compat_median"))]
     if bad:

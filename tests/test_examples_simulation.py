@@ -68,3 +68,16 @@ def test_paired_ratio_interval_exact_ratio_and_coverage():
         ratios.append(np.median(a) / np.median(b))
     assert covered / 300 >= 0.95 - 3 * np.sqrt(0.95 * 0.05 / 300)
     assert np.median(widths) < 1.5 * (2 * 1.96 * np.std(ratios))
+
+
+def test_relief_axis_adds_the_relief_method_and_rough_planes_cost_the_homographies():
+    """--relief R: every plane gets relief R sigma; the separate H (which models no relief) is worse
+    on rough planes than on flat ones of the same seeds, and the relief rows are there."""
+    mod = load_example()
+    rough = {(r["n_planes"], r["sigma"], r["method"]): r for r in mod.run(2, 0, progress=False, relief=2.0)}
+    flat = {(r["n_planes"], r["sigma"], r["method"]): r for r in mod.run(2, 0, progress=False)}
+    assert {k[2] for k in rough} == {"joint", "separate", "linear", "relief"}
+    assert {k[2] for k in flat} == {"joint", "separate", "linear"}
+    worse = [rough[(n, s, "separate")]["H_median"] > flat[(n, s, "separate")]["H_median"]
+             for n in mod.N_PLANES for s in mod.SIGMAS]
+    assert sum(worse) >= 0.9 * len(worse)
