@@ -77,13 +77,14 @@ def _run_sequence(seq, args, image_size=None, where=None) -> int:
 
     where = where or seq.name
 
-    pair = tuple(args.pair)
-    for v in pair:
-        if not 0 <= v < seq.n_views:
-            raise CLIError(f"--pair: view {v} is not in 0..{seq.n_views - 1}")
-    if pair[0] == pair[1]:
-        raise CLIError("--pair: expected two different views")
-    pair = tuple(sorted(pair))
+    pair = None if args.pair is None else tuple(args.pair)
+    if pair is not None:
+        for v in pair:
+            if not 0 <= v < seq.n_views:
+                raise CLIError(f"--pair: view {v} is not in 0..{seq.n_views - 1}")
+        if pair[0] == pair[1]:
+            raise CLIError("--pair: expected two different views")
+        pair = tuple(sorted(pair))
     if args.detect_sigma is not None and args.planes != "2d":
         raise CLIError("--detect-sigma: only used with --planes 2d")
     opts = EvaluationOptions(sigma=args.sigma, samples=args.samples, plane_threshold=args.plane_threshold,
@@ -110,6 +111,10 @@ def _run_sequence(seq, args, image_size=None, where=None) -> int:
             raise CLIError("--plot: needs matplotlib (pip install 'fhgraph[plot]')") from None
     doc = evaluate_sequence(seq, planes=args.planes, image_size=image_size, options=opts,
                             progress=not args.no_progress, linked=args.linked)
+    if pair is None:  # the first pair that was estimated (the paper's pair on the Corridor: see _corridor)
+        if not doc["pairs"]:
+            raise CLIError(f"{where}: no pair of views shares at least {opts.min_points} tracks; nothing to estimate")
+        pair = tuple(doc["pairs"][0]["views"])
     print(format_tables(doc, pair=pair, paper=args.paper))
     if args.json:
         _write_json(doc, args.json)
@@ -125,6 +130,8 @@ def _corridor(args) -> int:
     from .datasets import corridor
 
     args.paper = True
+    if args.pair is None:
+        args.pair = [3, 4]  # the pair of the paper's Table II
     return _run_sequence(corridor(), args)
 
 
@@ -379,8 +386,9 @@ def _demo(args) -> int:
 
 
 def _add_eval_args(p):
-    p.add_argument("--pair", nargs=2, type=int, default=[3, 4], metavar=("I", "J"),
-                   help="the pair of Table II (default 3 4)")
+    p.add_argument("--pair", nargs=2, type=int, default=None, metavar=("I", "J"),
+                   help="the pair of Table II (default: 3 4 for the Corridor, the paper's pair; for a sequence the "
+                        "first pair of views sharing enough tracks)")
     p.add_argument("--planes", choices=["3d", "2d"], default="3d",
                    help="plane labels from RANSAC on the 3D points (global) or per-pair 2D detection")
     p.add_argument("--sigma", type=_positive_float, default=0.5, help="corner noise, px (default 0.5)")

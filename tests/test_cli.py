@@ -1,6 +1,7 @@
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -315,3 +316,26 @@ def test_estimate_prints_the_summary_without_json(tmp_path, capsys, scene):
     assert "TwoViewResult: method joint" in text and "plane 0: 40 points, plane 1: 40" in text
     assert main(["estimate", str(tmp_path / "m.csv"), "--covariance"]) == 2
     assert "--covariance" in capsys.readouterr().err
+
+
+def test_sequence_of_three_views_runs_with_its_defaults(tmp_path, capsys):
+    """A sequence with fewer than 5 views: the default Table II pair is its first estimated pair."""
+    import shutil
+
+    from fhgraph import datasets
+
+    src = Path(datasets.__file__).parent / "data" / "corridor"
+    d = tmp_path / "three"
+    d.mkdir()
+    for k in range(3):
+        for ext in ("P", "corners"):
+            shutil.copy(src / f"bt.00{k}.{ext}", d / f"bt.00{k}.{ext}")
+        shutil.copy(src / "images" / f"bt.00{k}.png", d / f"bt.00{k}.png")
+    tracks = [line.split()[:3] for line in (src / "bt.nview-corners").read_text().splitlines()]
+    keep = [i for i, t in enumerate(tracks) if sum(c != "*" for c in t) >= 2]
+    (d / "bt.nview-corners").write_text("".join(" ".join(tracks[i]) + "\n" for i in keep))
+    X = np.loadtxt(src / "bt.p3d")
+    np.savetxt(d / "bt.p3d", X[keep])
+    assert main(["sequence", str(d), "--samples", "500", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "Table II - views 0-1" in out and "CALI-SIMU" in out
