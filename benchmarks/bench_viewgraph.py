@@ -26,8 +26,8 @@ in MiB, image quantities in pixels; sigma = 1 px everywhere.
    real accuracy gain of linking against the claimed one). The same draws are also solved with
    tighter composition links (``link_sigma`` in ``link_sigma_sweep``, every weighting).
 
-2. **Time and memory vs the number of pairs.** Modes: "linked" = ``ViewGraph.optimize(link=True,
-   links=("homography",))``, "unlinked" = ``ViewGraph.optimize(link=False)``, "per_pair" = a loop of
+2. **Time and memory vs the number of pairs.** Modes: "linked" = ``ViewGraph.optimize(
+   links=("homography",))``, "unlinked" = ``ViewGraph.optimize(links=())``, "per_pair" = a loop of
    ``fhgraph.estimate`` over the same pairs (results kept). Sequences: (a) all pairs of
    ``simulate_sequence(V, 2, step_degrees=5, sigma=1)`` for V = 3 ... 11 (V (V - 1) / 2 pairs, about
    V^3 / 3 composition links); (b) "chain3": the first V views of one ``simulate_sequence(50, 2,
@@ -112,10 +112,10 @@ from fhgraph.simulate import simulate, simulate_sequence  # noqa: E402
 
 SIGMA = 1.0
 VARIANTS = {  # name -> ViewGraph.optimize keyword arguments (the three compared in the verdict)
-    "unlinked": {"link": False},
-    "linked_none": {"link": True, "links": ("homography",), "weighting": "none"},
-    "linked_split": {"link": True, "links": ("homography",), "weighting": "split"},
-    "linked_track": {"link": True, "links": ("homography",), "weighting": "track"},
+    "unlinked": {"links": ()},
+    "linked_none": {"links": ("homography",), "weighting": "none"},
+    "linked_split": {"links": ("homography",), "weighting": "split"},
+    "linked_track": {"links": ("homography",), "weighting": "track"},
 }
 MODES = ("per_pair", "unlinked", "linked")
 
@@ -125,7 +125,7 @@ def calibration_variants(link_sigma_sweep) -> dict:
     out = dict(VARIANTS)
     for ls in link_sigma_sweep:
         for w in ("none", "split", "track"):
-            out[f"linked_{w}_ls{ls:g}"] = {"link": True, "links": ("homography",), "weighting": w, "link_sigma": ls}
+            out[f"linked_{w}_ls{ls:g}"] = {"links": ("homography",), "weighting": w, "link_sigma": ls}
     return out
 CONVERGED_REL = 1e-8  # "useful" LM iterations: until the cost is within this fraction of its final value
 
@@ -347,8 +347,8 @@ def _run_mode(mode: str, sq, pairs):
         return [fhgraph.estimate(sq.x[i], sq.x[j], sq.labels, sigma=SIGMA) for i, j in pairs]
     g = build_graph(sq, pairs)
     if mode == "unlinked":
-        return g.optimize(link=False)
-    return g.optimize(link=True, links=("homography",))
+        return g.optimize(links=())
+    return g.optimize(links=("homography",))
 
 
 def _useful_iterations(history: list) -> int:
@@ -864,7 +864,7 @@ def markdown(res: dict) -> str:
               "|:---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for name, v in c["variants"].items():
             links = v["links"]["homography"] if v["links"] else 0
-            ls = v["options"].get("link_sigma", 1.0) if v["options"].get("link") else None
+            ls = v["options"].get("link_sigma", 1.0) if v["options"].get("links") else None
             L.append(f"| {name} | {_f(ls, 'g')} | {links} | {_f(v['trace_ratio_mean'])} | "
                      f"{_f(v['trace_ratio_median'])} | "
                      f"{_f(v['trace_ratio_sample_mean'])} | {_f(v['nees_mean'])} | {_f(v['nees_min_point'], '.2f')}-"
@@ -903,7 +903,7 @@ def markdown(res: dict) -> str:
         L += ["## 2. Time and memory vs the number of pairs", "",
               "all_pairs: every pair of `simulate_sequence(V, 2, step_degrees=5)`; chain3: pairs (v, v+1), (v, v+2), "
               "(v, v+3) of the first V views of `simulate_sequence(50, 2, step_degrees=1.5)`. linked = "
-              "`optimize(links=('homography',))`, unlinked = `optimize(link=False)`, per_pair = `fhgraph.estimate` "
+              "`optimize(links=('homography',))`, unlinked = `optimize(links=())`, per_pair = `fhgraph.estimate` "
               "per pair. Peak RSS = VmHWM - VmRSS before the first call; tracemalloc = Python/numpy allocations "
               "only ('-' = not measured). useful its = LM iterations until the cost is within 1e-8 (relative) of "
               "its final value. cov query = one `covariance_transfer` call on the linked result.", ""]

@@ -259,7 +259,7 @@ def _add_linked(seq, records, opts, image_size, links) -> dict:
         i, j = rec["views"]
         x1, x2, rows = seq.pair(i, j)
         g.add_pair(i, j, x1, x2, np.asarray(rec["labels"]), tracks=rows)
-    res = g.optimize(True, links=links)
+    res = g.optimize(links=links)
     for rec in records:
         r = res.pairs[tuple(rec["views"])]
         add_method(rec, seq, "LINKED", r.F, r.H, np.asarray(rec["labels"]), opts, image_size)

@@ -1,7 +1,7 @@
 """Many view pairs in one graph: :class:`ViewGraph`.
 
 Each pair (i, j) keeps its own variables (e2, R, v_k: the joint two-view model, keys of pair index
-p), its own data factors and gauge prior. With ``link=True`` the pairs are tied by:
+p), its own data factors and gauge prior. With ``links`` (``optimize(links=...)``) the pairs are tied by:
 
 * **homography composition** - for views i < j < k whose three pairs are in the graph and a plane q
   labelled in all three: H_ik x ~ H_jk H_ij x for the plane's points x of view i, residual in view
@@ -265,15 +265,16 @@ class ViewGraph:
             out[(P.i, P.j)] = np.sqrt(1.0 / m if weighting == "split" else 2.0 / (m + 1.0))
         return out
 
-    def optimize(self, link: bool = True, *, links=("homography",), link_sigma=None,
+    def optimize(self, link=None, *, links=("homography",), link_sigma=None,
                  weighting: str = "none", min_transfer_angle: float = 5.0, options=None) -> ViewGraphResult:
         """Estimate every pair (jointly, as :func:`fhgraph.estimate`), then solve the whole graph.
 
         Args:
-            link: add links between pairs (else the pairs are independent; the same estimates as
-                per-pair :func:`fhgraph.estimate`).
+            link: the old switch for ``links=()`` (kept for compatibility, with a DeprecationWarning):
+                False is ``links=()``, True the given ``links``.
             links: which link types: "homography" (composition, the default) and/or "transfer"
-                (epipolar). On the Corridor, homography links alone lowered the mean Zhang distance
+                (epipolar); ``()`` for none: the pairs are then independent and get the same
+                estimates as per-pair :func:`fhgraph.estimate`. On the Corridor, homography links alone lowered the mean Zhang distance
                 to the calibrated F from 4.22 to 3.39 px, transfer links alone raised it to 4.73
                 (106 of 165 triplets skipped as collinear), both gave 3.88; on synthetic arcs transfer
                 links also made F slightly worse, and they slow convergence.
@@ -286,6 +287,15 @@ class ViewGraph:
         """
         if not self._pairs:
             raise ValueError("ViewGraph: no pairs; add_pair first")
+        if link is not None:
+            import warnings
+
+            warnings.warn("ViewGraph.optimize(link=...) is deprecated: pass links=() for independent pairs",
+                          DeprecationWarning, stacklevel=2)
+            if not isinstance(link, (bool, np.bool_)):
+                raise TypeError(f"link: expected True or False, got {type(link).__name__}")
+            if not link:
+                links = ()
         if isinstance(links, str):  # one link type
             links = (links,)
         try:
@@ -325,7 +335,7 @@ class ViewGraph:
             singles.append(r)
         lg = LinkedGraph(problems=problems, params=params, link_sigma=link_sigma, sigma=self.sigma)
         skipped = []
-        if link:
+        if links:
             self._add_links(lg, pairs, index, singles, links, min_transfer_angle, skipped)
         graph = lg.graph()
         initial = lg.values()

@@ -119,7 +119,7 @@ def test_relief_in_a_viewgraph_and_the_calibrated_model():
     g = fhgraph.ViewGraph(sigma=0.5, relief="estimate")
     for i, j in ((0, 1), (1, 2), (0, 2)):
         g.add_pair(i, j, sq.x[i], sq.x[j], sq.labels)
-    res = g.optimize(link=False)
+    res = g.optimize(links=())
     for (i, j), r in res.pairs.items():
         single = fhgraph.estimate(sq.x[i], sq.x[j], sq.labels, sigma=0.5, relief="estimate")
         assert r.relief == single.relief

@@ -27,7 +27,7 @@ def errors(res, sq):
 @pytest.mark.parametrize("links", [("homography",), ("transfer",), ("homography", "transfer")])
 def test_noise_free_sequence_is_recovered_exactly_by_the_linked_graph(links):
     sq = simulate_sequence(4, 2, sigma=0.0, step_degrees=20, rng=3)
-    res = build(sq).optimize(True, links=links)
+    res = build(sq).optimize(links=links)
     assert res.links["homography" if "homography" in links else "transfer"] > 0
     fe, he = errors(res, sq)
     assert fe < 1e-8 and he < 1e-8
@@ -37,7 +37,7 @@ def test_noise_free_sequence_is_recovered_exactly_by_the_linked_graph(links):
 
 def test_unlinked_graph_equals_per_pair_estimates():
     sq = simulate_sequence(3, 2, sigma=1.0, rng=4)
-    res = build(sq).optimize(False)
+    res = build(sq).optimize(links=())
     for (i, j), r in res.pairs.items():
         one = fhgraph.estimate(sq.x[i], sq.x[j], sq.labels)
         np.testing.assert_allclose(r.F, one.F, atol=1e-7)
@@ -50,8 +50,8 @@ def test_homography_links_improve_H_on_average():
     gains = []
     for seed in range(4):
         sq = simulate_sequence(4, 2, sigma=0.0, rng=10 + seed).with_noise(1.0, seed)
-        _, h0 = errors(build(sq).optimize(False), sq)
-        _, h1 = errors(build(sq).optimize(True, links=("homography",)), sq)
+        _, h0 = errors(build(sq).optimize(links=()), sq)
+        _, h1 = errors(build(sq).optimize(links=("homography",)), sq)
         gains.append(h1 / h0)
     assert np.mean(gains) < 0.99
 
@@ -70,14 +70,14 @@ def test_collinear_centres_are_detected_for_transfer():
     g = fhgraph.ViewGraph()
     for i, j in [(0, 1), (1, 2), (0, 2)]:
         g.add_pair(i, j, xs[i], xs[j], labels, tracks=np.arange(len(X)))
-    res = g.optimize(True, links=("transfer",))
+    res = g.optimize(links=("transfer",))
     assert res.links["transfer"] == 0
     assert res.skipped and "camera centres nearly collinear" in res.skipped[0][1]
 
 
 def test_linked_pairs_answer_covariance_queries_and_pickle():
     sq = simulate_sequence(3, 1, sigma=1.0, rng=5)
-    res = build(sq).optimize(True)
+    res = build(sq).optimize()
     r = res.pairs[(0, 2)]
     C = r.covariance_H(0)
     w = np.linalg.eigvalsh(C)
@@ -110,7 +110,7 @@ def test_weightings_lower_the_information_in_order():
     used by m = 3 pairs, so the data terms are scaled by 1, 2/4 and 1/3."""
     sq = simulate_sequence(4, 1, sigma=1.0, rng=7)
     x = sq.x[0][:4]
-    tr = {w: np.trace(build(sq).optimize(False, weighting=w).pairs[(0, 1)].covariance_transfer(0, x).sum(0))
+    tr = {w: np.trace(build(sq).optimize(links=(), weighting=w).pairs[(0, 1)].covariance_transfer(0, x).sum(0))
           for w in ("none", "track", "split")}
     # unlinked: the covariance scales exactly by 1 / w
     assert tr["track"] / tr["none"] == pytest.approx(2.0, rel=0.05)
@@ -125,7 +125,7 @@ def test_track_weighting_is_calibrated_by_monte_carlo():
     err, cov = [], []
     for _ in range(40):
         s = sq.with_noise(1.0, rng)
-        r = build(s).optimize(True, weighting="track").pairs[(0, 1)]
+        r = build(s).optimize(weighting="track").pairs[(0, 1)]
         y = np.column_stack([xq, np.ones(3)]) @ r.H[0].T
         err.append(y[:, :2] / y[:, 2:] - yq)
         cov.append(r.covariance_transfer(0, xq))
@@ -155,7 +155,7 @@ def test_reversed_pair_puts_the_epipole_prior_on_view_2_of_the_pair_as_given(see
     ref = fhgraph.estimate(xb, xa, labels, priors=[prior])
     g = fhgraph.ViewGraph()
     g.add_pair(1, 0, xb, xa, labels, priors=[prior])
-    r = g.optimize(False).pairs[(0, 1)]
+    r = g.optimize(links=()).pairs[(0, 1)]
     free = fhgraph.estimate(xb, xa, labels)
     moved = np.linalg.norm(ref.e2[:2] / ref.e2[2] - free.e2[:2] / free.e2[2])
     assert moved > 5.0  # the prior matters
@@ -173,7 +173,7 @@ def test_reversed_pair_puts_the_homography_prior_on_the_inverse():
     ref = fhgraph.estimate(xb, xa, labels, priors=[prior])
     g = fhgraph.ViewGraph()
     g.add_pair(1, 0, xb, xa, labels, priors=[prior])
-    r = g.optimize(False).pairs[(0, 1)]
+    r = g.optimize(links=()).pairs[(0, 1)]
     m = labels == 0
     free = fhgraph.estimate(xb, xa, labels)
     moved = transfer_error(free.H[0], xb[m], project(np.hstack([ref.H[0], np.zeros((3, 1))]),
@@ -189,7 +189,7 @@ def test_pair_results_report_their_prior_cost():
     g = build(sq, pairs=[(0, 1), (1, 2)])
     g.add_pair(0, 2, sq.x[0], sq.x[2], sq.labels, tracks=np.arange(len(sq.labels)),
                priors=[fhgraph.HomographyPrior(0, sq.H(0, 2, 0), 0.5)])
-    res = g.optimize(True)
+    res = g.optimize()
     ref = fhgraph.estimate(sq.x[0], sq.x[2], sq.labels, priors=[fhgraph.HomographyPrior(0, sq.H(0, 2, 0), 0.5)])
     assert res.pairs[(0, 1)].prior_cost == 0.0
     assert res.pairs[(0, 2)].prior_cost > 0.0
@@ -222,13 +222,13 @@ def test_add_pair_and_optimize_arguments_are_checked():
         g.add_pair(0, 1, sq.x[0], sq.x[1], sq.labels, tracks=np.arange(n, dtype=float))
     g = build(sq)
     with pytest.raises(ValueError, match=r"^min_transfer_angle: expected a number of degrees in \[0, 180\), got nan$"):
-        g.optimize(True, min_transfer_angle=float("nan"))
+        g.optimize(min_transfer_angle=float("nan"))
     with pytest.raises(TypeError, match="^links: expected 'homography', 'transfer' or a list of them, got int$"):
-        g.optimize(True, links=5)
+        g.optimize(links=5)
     with pytest.raises(ValueError, match=r"^links: expected 'homography' and/or 'transfer', got \['homographies'\]$"):
-        g.optimize(True, links="homographies")
-    one = g.optimize(True, links="homography")  # a single string is one link type
-    assert one.links == g.optimize(True, links=("homography",)).links and one.links["homography"] > 0
+        g.optimize(links="homographies")
+    one = g.optimize(links="homography")  # a single string is one link type
+    assert one.links == g.optimize(links=("homography",)).links and one.links["homography"] > 0
 
 
 def test_epipole_prior_arguments_name_themselves():
@@ -244,7 +244,7 @@ def test_epipole_prior_arguments_name_themselves():
 def test_inconsistent_tracks_are_flagged_by_their_link_residual():
     sq = simulate_sequence(3, 2, sigma=1.0, step_degrees=20, rng=3)
     n = len(sq.labels)
-    clean = build(sq).optimize(True, links=("homography", "transfer"))
+    clean = build(sq).optimize(links=("homography", "transfer"))
     assert clean.flagged == [] and set(clean.link_rms) == {(0, 1, 2)}
     assert 0.3 < clean.link_rms[(0, 1, 2)]["transfer"] < 2.0  # about sigma for consistent tracks
     g = fhgraph.ViewGraph()
@@ -254,6 +254,19 @@ def test_inconsistent_tracks_are_flagged_by_their_link_residual():
     bad[off] = np.roll(tracks[off], 1)  # pair (1, 2) joins each off-plane point to another one's track
     for i, j in [(0, 1), (0, 2), (1, 2)]:
         g.add_pair(i, j, sq.x[i], sq.x[j], sq.labels, tracks=bad if (i, j) == (1, 2) else tracks)
-    res = g.optimize(True, links=("homography", "transfer"))
+    res = g.optimize(links=("homography", "transfer"))
     assert res.flagged == [(0, 1, 2)]
     assert res.link_rms[(0, 1, 2)]["transfer"] > 3.0
+
+
+def test_the_old_link_switch_still_works_and_warns():
+    sq = simulate_sequence(3, 2, sigma=0.5, rng=3)
+    g = build(sq)
+    with pytest.warns(DeprecationWarning, match="links=()"):
+        old = g.optimize(False)
+    new = g.optimize(links=())
+    assert old.links == new.links == {"homography": 0, "transfer": 0}
+    for k in new.pairs:
+        np.testing.assert_array_equal(old.pairs[k].F, new.pairs[k].F)
+    with pytest.raises(TypeError, match="link: expected True or False"):
+        g.optimize("no")
