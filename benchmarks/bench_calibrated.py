@@ -12,6 +12,7 @@ Writes ``benchmarks/results/calibrated.md`` (and ``calibrated.json``).
    points dropped. On the same matches:
 
    * "joint": ``fhgraph.estimate(x1, x2, labels, K1=, K2=, sigma=0.5)`` (R, t, n_k jointly);
+   * "joint_relief": the same with ``relief="estimate"`` (each plane's relief estimated);
    * "separate": ``method="separate"`` with K (E alone, each H_k decomposed nearest to its R, t);
    * "opencv": ``cv2.findEssentialMat`` (RANSAC, 0.999, 1 px) + ``cv2.recoverPose`` on calibrated
      coordinates K^-1 x (the corridor's K has a skew, which OpenCV's camera matrix ignores);
@@ -107,6 +108,8 @@ def run_sequence(seq, min_points=20):
             rec["time_joint"] = time.perf_counter() - t0
             rec["status"] = str(r.status)
             rec["joint"] = _errors(r.R, r.t, Rt, tt)
+            rr = fhgraph.estimate(x1, x2, labels, K1=K1, K2=K2, sigma=SIGMA, relief="estimate")
+            rec["joint_relief"] = _errors(rr.R, rr.t, Rt, tt)
             rs = fhgraph.estimate(x1, x2, labels, K1=K1, K2=K2, sigma=SIGMA, method="separate")
             rec["separate"] = _errors(rs.R, rs.t, Rt, tt)
             m1, m2 = _calibrated(K1, x1), _calibrated(K2, x2)
@@ -129,7 +132,7 @@ def run_sequence(seq, min_points=20):
 
 def summarize(name, rows, normals):
     med = {}
-    for m in ("joint", "separate", "opencv", "poselib"):
+    for m in ("joint", "joint_relief", "separate", "opencv", "poselib"):
         med[m] = (float(np.nanmedian([r[m][0] for r in rows])), float(np.nanmedian([r[m][1] for r in rows])))
     nmed = {m: float(np.median([n[m] for n in normals])) if normals else None
             for m in ("joint", "separate", "cv2_oracle")}
@@ -177,7 +180,7 @@ def _md(summaries, mc) -> str:
          "|---|---|---|---|---|---|---|"]
     for s in summaries:
         j = s["median"]["joint"]
-        for m in ("joint", "separate", "opencv", "poselib"):
+        for m in ("joint", "joint_relief", "separate", "opencv", "poselib"):
             v = s["median"][m]
             L.append(f"| {s['sequence']} | {s['pairs']} | {m} | {v[0]:.4f} | {v[1]:.4f} | {j[0] / v[0]:.3f} | "
                      f"{j[1] / v[1]:.3f} |")
