@@ -332,6 +332,19 @@ def _estimate(args) -> int:
     return 0
 
 
+def _read_K(path, option: str) -> np.ndarray:
+    """A 3x3 intrinsic matrix from a whitespace-separated text file (CLIError when it is not one)."""
+    try:
+        K = np.loadtxt(path, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise CLIError(f"{option}: cannot read a 3x3 matrix from {path} ({exc})") from None
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+        raise CLIError(f"{option}: expected a 3x3 matrix of finite numbers in {path}, got shape {K.shape}")
+    if abs(np.linalg.det(K)) < 1e-12:
+        raise CLIError(f"{option}: the matrix in {path} is singular; expected camera intrinsics")
+    return K
+
+
 def _images(args) -> int:
     import fhgraph
 
@@ -352,11 +365,20 @@ def _images(args) -> int:
     if len(m.x1) < 8:
         raise CLIError(f"only {len(m.x1)} matches between {args.image1} and {args.image2}; F needs at least 8 "
                        "(are the photos of the same scene? try --ratio 0.9 or --detector sift)")
+    K1 = _read_K(args.K, "--K") if args.K else None
+    K2 = _read_K(args.K2, "--K2") if args.K2 else K1
+    if args.K2 and not args.K:
+        raise CLIError("--K2: needs --K (the intrinsics of the first camera)")
     try:
-        r = fhgraph.estimate(m.x1, m.x2, None, sigma=args.sigma, rng=args.seed)
+        r = fhgraph.estimate(m.x1, m.x2, None, sigma=args.sigma, rng=args.seed, K1=K1, K2=K2)
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
     print(r.summary())
+    if K1 is not None:
+        from .summary import pose_summary
+
+        print("calibrated pose (X2 = R X1 + t, |t| = 1; n_k^T X1 = 1 on plane k, baseline units):")
+        print(pose_summary(r))
     if args.json:
         doc = _result_doc(r)
         doc["matches"] = {"x1": m.x1.tolist(), "x2": m.x2.tolist(), "ratio": m.ratio.tolist(),
@@ -443,6 +465,9 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--max-features", type=_int_at_least(2, "an integer >= 2"), default=8000,
                     help="features per image (default 8000)")
     im.add_argument("--seed", type=_seed_arg, default=0, help="seed of the plane and outlier detection")
+    im.add_argument("--K", metavar="K.txt", help="intrinsics of both cameras (a 3x3 whitespace-separated matrix): "
+                    "the calibrated estimate, printing R, t and the plane normals with their uncertainties")
+    im.add_argument("--K2", metavar="K2.txt", help="intrinsics of the second camera when they differ from --K")
     im.add_argument("--plot", metavar="OUT.png", help="draw the matches coloured by plane, epipolar lines, epipoles")
     im.add_argument("--json", metavar="PATH", help="write the estimate as JSON (the schema of 'fhgraph estimate', "
                                                    "plus the matches)")

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-__all__ = ["two_view_summary", "epipole_text", "ellipse_axes", "plane_counts_text"]
+__all__ = ["two_view_summary", "pose_summary", "epipole_text", "ellipse_axes", "plane_counts_text"]
 
 _PLANES_PER_LINE = 6
 
@@ -85,4 +85,60 @@ def two_view_summary(result, covariance: bool = True) -> str:
                 " ".join(str(exc).split())[:80]
             e_line += f"; {why}"
     lines.append(e_line)
+    return "\n".join(lines)
+
+
+def _axis_angle(R: np.ndarray) -> tuple[float, np.ndarray]:
+    """(angle in degrees, unit axis) of a rotation matrix (axis (0, 0, 1) for the identity)."""
+    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(R)) - 1.0)))
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    n = np.linalg.norm(w)
+    if n < 1e-12:
+        if c > 0:
+            return 0.0, np.array([0.0, 0.0, 1.0])
+        axis = np.sqrt(np.maximum(np.diag(R) + 1.0, 0.0) / 2.0)  # a half turn: R = 2 a a^T - I
+        i = int(np.argmax(axis))
+        axis = np.sign(R[i]) * axis if axis[i] > 0 else axis
+        return 180.0, axis / np.linalg.norm(axis)
+    return math.degrees(math.atan2(0.5 * n, c)), w / n
+
+
+def pose_summary(result, covariance: bool = True) -> str:
+    """The calibrated pose of a result (K given): R as axis-angle in degrees, the translation
+    direction t (X2 = R X1 + t, |t| = 1) and each plane's n_k (n_k^T X1 = 1, baseline units), with
+    1-sigma uncertainties from ``covariance_pose`` / ``covariance_normal`` when ``covariance`` is
+    true and the query succeeds: the rotation's (RMS over the three axes of the rotation vector) and
+    the translation direction's (RMS over its two tangent directions), in degrees; n_k per entry."""
+    if result.R is None:
+        return "  no calibrated pose (no intrinsics given)"
+    angle, axis = _axis_angle(np.asarray(result.R))
+    lines = []
+    C = None
+    if covariance:
+        try:
+            C = result.covariance_pose()
+        except ValueError as exc:
+            lines.append(f"  (no pose covariance: {' '.join(str(exc).split())[:80]})")
+    rot = f"  R: {angle:.4f} deg about ({axis[0]:+.4f}, {axis[1]:+.4f}, {axis[2]:+.4f})"
+    if C is not None:
+        rot += f" +- {math.degrees(math.sqrt(np.trace(C[:3, :3]) / 3.0)):.3g} deg"
+    lines.insert(0, rot)
+    if result.t is None:
+        lines.append(f"  t: none ({result.status}: no translation)")
+    else:
+        t = np.asarray(result.t)
+        tl = f"  t: ({t[0]:+.4f}, {t[1]:+.4f}, {t[2]:+.4f})"
+        if C is not None and C.shape[0] >= 5:
+            tl += f" +- {math.degrees(math.sqrt(np.trace(C[3:, 3:]) / 2.0)):.3g} deg in direction"
+        lines.append(tl)
+    for k in sorted(result.n or {}):
+        v = np.asarray(result.n[k])
+        nl = f"  n[{k}]: ({v[0]:+.4f}, {v[1]:+.4f}, {v[2]:+.4f})"
+        if covariance:
+            try:
+                sd = np.sqrt(np.maximum(np.diag(result.covariance_normal(k)), 0.0))
+                nl += f" +- ({sd[0]:.2g}, {sd[1]:.2g}, {sd[2]:.2g})"
+            except ValueError:
+                pass
+        lines.append(nl)
     return "\n".join(lines)

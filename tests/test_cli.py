@@ -339,3 +339,28 @@ def test_sequence_of_three_views_runs_with_its_defaults(tmp_path, capsys):
     assert main(["sequence", str(d), "--samples", "500", "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "Table II - views 0-1" in out and "CALI-SIMU" in out
+
+
+def test_images_with_intrinsics_prints_the_pose_and_the_normals(tmp_path, capsys):
+    """--K: the calibrated estimate; the printed pose is the result's (R as axis-angle, t, n_k), and
+    its rotation is within a degree of the Corridor cameras' relative rotation."""
+    from fhgraph.datasets import corridor
+    from fhgraph.geometry import essential as ess
+    seq = corridor()
+    kfile, k2file = tmp_path / "K.txt", tmp_path / "K2.txt"  # the two cameras' own intrinsics (RQ of P)
+    np.savetxt(kfile, ess.intrinsics_from_camera(seq.P[0], seq.points3d)[0])
+    np.savetxt(k2file, ess.intrinsics_from_camera(seq.P[4], seq.points3d)[0])
+    assert main(["images", str(seq.image_paths[0]), str(seq.image_paths[4]), "--K", str(kfile),
+                 "--K2", str(k2file)]) == 0
+    text = capsys.readouterr().out
+    line = next(s for s in text.splitlines() if s.strip().startswith("R:"))
+    angle = float(line.split()[1])
+    Rt, _, _ = ess.relative_pose(seq.P[0], seq.P[4], seq.points3d)
+    assert abs(angle - ess.rotation_angle_deg(Rt, np.eye(3))) < 0.3  # 3.76 deg
+    assert "t: (" in text and "n[" in text and "+-" in text
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 0 0\n0 1 0\n")
+    fails(capsys, ["images", str(seq.image_paths[0]), str(seq.image_paths[4]), "--K", str(bad)],
+          "--K: expected a 3x3 matrix")
+    fails(capsys, ["images", str(seq.image_paths[0]), str(seq.image_paths[4]), "--K2", str(kfile)],
+          "--K2: needs --K")
