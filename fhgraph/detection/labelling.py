@@ -15,7 +15,7 @@ The matches are labelled with one of K candidate homographies or with "no plane"
 * label cost: each plane used costs beta, so a plane must explain enough matches to exist.
 
 The minimization alternates alpha-expansion moves (Boykov, Veksler and Zabih 2001; each move is a
-minimum cut, computed by ``scipy.sparse.csgraph.maximum_flow``), a greedy removal of planes whose
+minimum cut, computed by PyMaxflow's Boykov-Kolmogorov max-flow, see :func:`alpha_expansion`), a greedy removal of planes whose
 label cost is not paid back, and a refit of every used plane's homography to its matches; it stops
 when the energy no longer decreases. The candidates are the planes of the sequential search plus
 homographies compatible with F through 3 matches drawn from small neighbourhoods (nearby matches
@@ -43,7 +43,7 @@ from .thresholds import inlier_thresholds
 __all__ = ["neighbour_graph", "alpha_expansion", "energy", "minimize", "energy_labels", "energy_assignment"]
 
 
-_MAX_CAPACITY = 2**30  # scipy's maximum_flow takes int32 capacities; the total flow must fit too
+_MAX_CAPACITY = 2**30  # the capacities are C ints (both backends); the total flow must fit too
 
 
 def neighbour_graph(Z: np.ndarray, k: int, smoothness: float):
@@ -75,16 +75,9 @@ def energy(labels, D, ei, ej, w, label_cost: float, free: int) -> float:
     return data + smooth + label_cost * int(np.sum(used != free))
 
 
-def alpha_expansion(labels, alpha: int, D, ei, ej, w) -> np.ndarray:
-    """The labelling within one alpha-expansion of ``labels`` of least data + smoothness energy.
-
-    Binary variable x_i = 1: i takes alpha, 0: it keeps its label. For Potts terms the move energy is
-    submodular and is minimized exactly by a minimum s-t cut (Kolmogorov and Zabih 2004): node i on
-    the source side <=> x_i = 0.
-    """
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import breadth_first_order, maximum_flow
-
+def _move_graph(labels, alpha: int, D, ei, ej, w):
+    """The s-t graph of one alpha-expansion move: integer t-link and pair capacities (Kolmogorov and
+    Zabih 2004), scaled from the energies (at most 1e4 units per unit of energy, total below 2^30)."""
     n = len(labels)
     idx = np.arange(n)
     lp, lq = labels[ei], labels[ej]
@@ -96,14 +89,56 @@ def alpha_expansion(labels, alpha: int, D, ei, ej, w) -> np.ndarray:
     np.add.at(a, ei, V10 - V00)
     np.add.at(a, ej, -V10)
     pair = V01 + V10 - V00
+    total = float(np.abs(a).sum() + pair.sum())
+    scale = min(1e4, _MAX_CAPACITY / total) if total > 0 else 1.0
+    return np.round(a * scale).astype(np.int64), np.round(pair * scale).astype(np.int64)
+
+
+def alpha_expansion(labels, alpha: int, D, ei, ej, w, backend: str = "bk") -> np.ndarray:
+    """The labelling within one alpha-expansion of ``labels`` of least data + smoothness energy.
+
+    Binary variable x_i = 1: i takes alpha, 0: it keeps its label. For Potts terms the move energy is
+    submodular and is minimized exactly by a minimum s-t cut (Kolmogorov and Zabih 2004): node i on
+    the source side <=> x_i = 0. Both backends cut the same integer-capacity graph and return the
+    nodes not reachable from the source in the residual graph (the smallest source side), so they
+    give the same labels: "bk", PyMaxflow's Boykov-Kolmogorov max-flow (``maxflow``, made for these
+    graphs), or "scipy", ``scipy.sparse.csgraph.maximum_flow`` (Dinic; the reference, 5-6x slower).
+    """
+    n = len(labels)
+    a, pair = _move_graph(labels, alpha, D, ei, ej, w)
+    if backend == "bk":
+        import maxflow
+
+        # the graph reversed (edges flipped, source and sink swapped): its source side is the
+        # original's sink side, and BK puts the nodes of neither search tree (those that neither
+        # the source reaches nor reach the sink) on the source side, as the smallest source side does
+        g = maxflow.Graph[int](n, len(ei))
+        nodes = g.add_nodes(n)
+        g.add_grid_tedges(nodes, np.maximum(-a, 0), np.maximum(a, 0))
+        if len(ei):
+            g.add_edges(ei, ej, np.zeros_like(pair), pair)
+        g.maxflow()
+        take = ~g.get_grid_segments(nodes)  # source side of the reversed graph
+    elif backend == "scipy":
+        take = _sink_side_scipy(a, pair, ei, ej, n)
+    else:
+        raise ValueError(f"backend: expected 'bk' or 'scipy', got {backend!r}")
+    out = labels.copy()
+    out[take] = alpha
+    return out
+
+
+def _sink_side_scipy(a, pair, ei, ej, n):
+    """The sink side (n,) bool of the minimum cut by scipy's maximum_flow (see :func:`alpha_expansion`)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order, maximum_flow
+
+    idx = np.arange(n)
     s, t = n, n + 1
     pos = a > 0
     rows = np.concatenate([np.full(int(pos.sum()), s), idx[~pos], ei])
     cols = np.concatenate([idx[pos], np.full(int((~pos).sum()), t), ej])
-    caps = np.concatenate([a[pos], -a[~pos], pair])
-    total = float(caps.sum())
-    scale = min(1e4, _MAX_CAPACITY / total) if total > 0 else 1.0
-    cap = np.round(caps * scale).astype(np.int64)
+    cap = np.concatenate([a[pos], -a[~pos], pair])
     keep = cap > 0
     G = csr_matrix((cap[keep].astype(np.int32), (rows[keep], cols[keep])), shape=(n + 2, n + 2))
     G.sum_duplicates()
@@ -114,9 +149,7 @@ def alpha_expansion(labels, alpha: int, D, ei, ej, w) -> np.ndarray:
     source_side = breadth_first_order(residual, s, directed=True, return_predecessors=False)
     take = np.ones(n + 2, bool)
     take[source_side] = False
-    out = labels.copy()
-    out[take[:n]] = alpha
-    return out
+    return take[:n]
 
 
 def minimize(data, fit, hypotheses: list, init: np.ndarray, ei, ej, w, label_cost: float, gen,

@@ -67,3 +67,23 @@ def test_neighbour_graph_edges_are_unique_symmetric_pairs_with_bounded_weights()
     pairs = set(zip(i.tolist(), j.tolist()))
     assert all((min(a, b), max(a, b)) in pairs for a, b in enumerate(nn))
     assert len(lab.neighbour_graph(Z, 5, 0.0)[0]) == 0
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_bk_and_scipy_moves_give_the_same_labels(seed):
+    """PyMaxflow's Boykov-Kolmogorov cut and scipy's Dinic max-flow return the same move, ties included
+    (rounded data and weights make many minimum cuts of equal cost)."""
+    rng = np.random.default_rng(seed)
+    n, L = int(rng.integers(5, 300)), int(rng.integers(2, 6))
+    D = np.round(rng.uniform(0, 5, (L, n)), int(rng.integers(0, 3)))
+    i, j = rng.integers(0, n, 3 * n), rng.integers(0, n, 3 * n)
+    key = np.unique(i[i < j] * n + j[i < j])
+    ei, ej = key // n, key % n
+    w = np.round(rng.uniform(0, 3, len(ei)), 1)
+    cur = rng.integers(0, L, n)
+    alpha = int(rng.integers(0, L))
+    bk = lab.alpha_expansion(cur, alpha, D, ei, ej, w, backend="bk")
+    sp = lab.alpha_expansion(cur, alpha, D, ei, ej, w, backend="scipy")
+    np.testing.assert_array_equal(bk, sp)
+    with pytest.raises(ValueError, match="backend: expected 'bk' or 'scipy'"):
+        lab.alpha_expansion(cur, alpha, D, ei, ej, w, backend="networkx")
