@@ -40,7 +40,7 @@ from .options import PlaneDetectionOptions
 from .support import hypothesis_errors, spread
 from .thresholds import inlier_thresholds
 
-__all__ = ["neighbour_graph", "alpha_expansion", "energy", "minimize", "energy_labels", "energy_assignment"]
+__all__ = ["neighbour_graph", "alpha_expansion", "energy", "disagreement", "expansion_gain_bound", "minimize", "energy_labels", "energy_assignment"]
 
 
 _MAX_CAPACITY = 2**30  # the capacities are C ints (both backends); the total flow must fit too
@@ -152,6 +152,40 @@ def _sink_side_scipy(a, pair, ei, ej, n):
     return take[:n]
 
 
+def disagreement(labels, ei, ej, w) -> np.ndarray:
+    """(n,) the summed weights of the edges at each match whose ends have different labels."""
+    n = len(labels)
+    disagree = labels[ei] != labels[ej]
+    return np.bincount(ei[disagree], w[disagree], n) + np.bincount(ej[disagree], w[disagree], n)
+
+
+def expansion_gain_bound(labels, alpha: int, D, ei, ej, w, label_cost: float, free: int, s=None) -> float:
+    """An upper bound on the energy decrease E(L) - E(L') over all alpha-expansions L' of L, minus the
+    label cost that a new alpha adds (so a bound <= 0: no expansion of alpha lowers the energy).
+
+    A match i that takes alpha saves at most d_i = D_i(L_i) - D_i(alpha) + (the weights of its edges
+    whose labels differ now; an edge saves at most its weight, and only if an end changes). A plane k
+    (other than alpha and "no plane") whose label cost is saved must hand every match to alpha, so it
+    saves at most max(sum_k max(d_i, 0), sum_k d_i + beta). Lets :func:`minimize` skip the moves that
+    it would reject, without changing its result. ``s``: :func:`disagreement` of ``labels``, if known.
+    """
+    n = len(labels)
+    if s is None:
+        s = disagreement(labels, ei, ej, w)
+    d = D[labels, np.arange(n)] - D[alpha] + s
+    d[labels == alpha] = 0.0
+    m = int(labels.max()) + 1
+    P = np.bincount(labels, np.maximum(d, 0.0), m)
+    S = np.bincount(labels, d, m)
+    used = np.bincount(labels, minlength=m) > 0
+    gain = P.copy()
+    costly = used.copy()
+    costly[[k for k in (alpha, free) if k < m]] = False
+    gain[costly] = np.maximum(P[costly], S[costly] + label_cost)
+    new_cost = label_cost if (alpha != free and not (alpha < m and used[alpha])) else 0.0
+    return float(gain.sum()) - new_cost
+
+
 def minimize(data, fit, hypotheses: list, init: np.ndarray, ei, ej, w, label_cost: float, gen,
              max_rounds: int = 10):
     """PEARL: labels (n,) (-1 = no plane, else the index of a hypothesis) and the refitted hypotheses.
@@ -167,11 +201,16 @@ def minimize(data, fit, hypotheses: list, init: np.ndarray, ei, ej, w, label_cos
     en = energy(labels, D, ei, ej, w, label_cost, free)
     for _ in range(max_rounds):
         start = en
+        s = disagreement(labels, ei, ej, w)
         for alpha in gen.permutation(K + 1):
+            tol = 1e-9 * max(abs(en), 1.0)
+            if expansion_gain_bound(labels, int(alpha), D, ei, ej, w, label_cost, free, s) <= 0.5 * tol:
+                continue  # no expansion of alpha can lower the energy: the move would be rejected
             new = alpha_expansion(labels, int(alpha), D, ei, ej, w)
             e_new = energy(new, D, ei, ej, w, label_cost, free)
-            if e_new < en - 1e-9 * max(abs(en), 1.0):  # label costs: an expansion must pay for a new plane
+            if e_new < en - tol:  # label costs: an expansion must pay for a new plane
                 labels, en = new, e_new
+                s = disagreement(labels, ei, ej, w)
         for k in np.unique(labels):  # drop planes whose label cost is not paid back
             if k == free:
                 continue
@@ -250,14 +289,19 @@ def energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_poin
     if len(loc):
         inl = (hypothesis_errors(loc, X1, x2n) < t) & F_ok
         count = inl.sum(axis=1)
+        order = np.argsort(-count, kind="stable")
+        order = order[count[order] >= min_points]
+        B = inl[order].astype(np.float32)
+        common = B @ B.T  # shared inliers of every pair of candidates
+        union = count[order][:, None] + count[order][None, :] - common
         kept: list[int] = []
-        for i in np.argsort(-count, kind="stable"):
-            if count[i] < min_points or len(kept) >= _MAX_LOCAL:
+        for r in range(len(order)):
+            if len(kept) >= _MAX_LOCAL:
                 break
-            if any((inl[i] & inl[j]).sum() > 0.8 * (inl[i] | inl[j]).sum() for j in kept):
+            if kept and np.any(common[r, kept] > 0.8 * union[r, kept]):
                 continue  # nearly the inlier set of a better candidate (Jaccard index)
-            kept.append(int(i))
-            H = fit(inl[i])
+            kept.append(r)
+            H = fit(inl[order[r]])
             if H is not None:
                 Hs.append(H)
     if not Hs:

@@ -87,3 +87,19 @@ def test_bk_and_scipy_moves_give_the_same_labels(seed):
     np.testing.assert_array_equal(bk, sp)
     with pytest.raises(ValueError, match="backend: expected 'bk' or 'scipy'"):
         lab.alpha_expansion(cur, alpha, D, ei, ej, w, backend="networkx")
+
+
+@pytest.mark.parametrize("seed", range(15))
+def test_expansion_gain_bound_bounds_every_expansion(seed):
+    """No alpha-expansion (brute force over all 2^n) lowers the energy, label costs included, by more
+    than the bound: so the moves that minimize skips would have been rejected."""
+    rng = np.random.default_rng(100 + seed)
+    D, ei, ej, w = random_problem(rng, n=9, labels=4)
+    free, beta = D.shape[0] - 1, float(rng.uniform(0.0, 4.0))
+    current = rng.integers(0, D.shape[0], 9)
+    e0 = lab.energy(current, D, ei, ej, w, beta, free)
+    for alpha in range(D.shape[0]):
+        best = max(e0 - lab.energy(np.where(np.array(bits, bool), alpha, current), D, ei, ej, w, beta, free)
+                   for bits in itertools.product([0, 1], repeat=9))
+        bound = lab.expansion_gain_bound(current, alpha, D, ei, ej, w, beta, free)
+        assert best <= bound + 1e-9
