@@ -71,26 +71,30 @@ def check_pair(x1, x2) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check_labels(labels, n: int) -> np.ndarray:
-    """(n,) int labels: -1 (no plane) or non-negative plane ids; integral floats accepted."""
+    """(n,) int labels: plane ids >= 0, -1 (a match on no plane) or -2 (an outlier, a wrong match,
+    excluded from the estimate); integral floats accepted."""
+    what = "-1 or plane ids >= 0"
     if isinstance(labels, (str, bytes)) or not hasattr(labels, "__len__"):
         raise TypeError(f"labels: expected an (N,) array of integers, got {type(labels).__name__}")
     a = np.asarray(labels)
     if a.dtype == object or a.dtype == bool or not np.issubdtype(a.dtype, np.number) \
             or np.issubdtype(a.dtype, np.complexfloating):
-        raise TypeError(f"labels: expected integers (-1 or plane ids >= 0), got dtype {a.dtype}")
+        raise TypeError(f"labels: expected integers ({what}), got dtype {a.dtype}")
     if a.ndim != 1 or len(a) != n:
         raise ValueError(f"labels: expected shape ({n},), one label per point, got {a.shape}")
     if np.issubdtype(a.dtype, np.floating):
         if not np.all(np.isfinite(a)) or np.any(a != np.round(a)):
             bad = a[~np.isfinite(a) | (a != np.round(a))]
-            raise ValueError(f"labels: expected integral values (-1 or plane ids >= 0), got {bad[:5].tolist()}")
-    if a.size and np.min(a) < -1:
-        raise ValueError(f"labels: expected -1 (no plane) or plane ids >= 0, got {np.unique(a[a < -1])[:5].tolist()}")
+            raise ValueError(f"labels: expected integral values ({what}), got {bad[:5].tolist()}")
+    if a.size and np.min(a) < -2:
+        raise ValueError(f"labels: expected -1 (no plane), -2 (outlier) or plane ids >= 0, "
+                         f"got {np.unique(a[a < -2])[:5].tolist()}")
     if a.size and np.max(a) > 2**62:
         raise ValueError(f"labels: expected plane ids below 2**62, got {a[a > 2**62][:5].tolist()}")
     a = a.astype(np.int64)
-    if np.any(a < -1):
-        raise ValueError(f"labels: expected -1 (no plane) or plane ids >= 0, got {np.unique(a[a < -1])[:5].tolist()}")
+    if np.any(a < -2):
+        raise ValueError(f"labels: expected -1 (no plane), -2 (outlier) or plane ids >= 0, "
+                         f"got {np.unique(a[a < -2])[:5].tolist()}")
     return a
 
 

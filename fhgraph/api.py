@@ -32,6 +32,7 @@ The probability level is ``AUTO_LEVEL`` (0.99) and the smallest plane ``AUTO_MIN
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -41,28 +42,44 @@ from .errors import DegenerateError
 from .geometry import sampson_F
 from .options import SolverOptions, as_options
 from .detection import (
+    OUTLIER,
     PlaneDetectionOptions,
     assignment_scores,
     detect_planes,
     energy_assignment,
     inlier_thresholds,
+    neighbour_graph,
+    plane_tolerances,
     robust_F,
+    stratified_subsample,
 )
+from .detection.compatible import dlt_fit
+from .detection.thresholds import chi2_quantile
 from .front_end import refine_F, robust_sigma
 from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_labelled
 from .results import TwoViewResult
 from .verify import verify_labels
 
-__all__ = ["estimate", "AUTO_LEVEL", "AUTO_MIN_POINTS"]
+__all__ = ["estimate", "AUTO_LEVEL", "AUTO_MIN_POINTS", "AUTO_PLANE_SIGMA", "AUTO_SUPPORT_DIVISOR",
+           "GrossOutlierWarning"]
 
 #: the chi-square probability level of the tests of automatic estimation
 AUTO_LEVEL = 0.99
 #: planes of automatic estimation with fewer matches are dissolved
 AUTO_MIN_POINTS = 8
+#: ... and with fewer than N / AUTO_SUPPORT_DIVISOR of the N matches (0.2%: 8 up to N = 4000, 200 at 10^5)
+AUTO_SUPPORT_DIVISOR = 500
+#: with sigma="auto", planes and outliers are sought at max(sigma, AUTO_PLANE_SIGMA) px (see estimate)
+AUTO_PLANE_SIGMA = 1.0
 
 
-def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced",
-             initial=None, options=None, priors=None, robust=None, detection=None, rng=None) -> TwoViewResult:
+class GrossOutlierWarning(UserWarning):
+    """Labelled matches whose residuals are far beyond the chi-square bound at sigma (wrong matches?)."""
+
+
+def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameterization: str = "reduced",
+             initial=None, options=None, priors=None, robust=None, detection=None, rng=None,
+             planes: bool = True) -> TwoViewResult:
     """Estimate F and the homography H_k of every labelled plane from point matches.
 
     Args:
@@ -118,68 +135,167 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     x1, x2 = chk.check_pair(x1, x2)
     method = chk.check_choice(method, "method", METHODS)
     parameterization = chk.check_choice(parameterization, "parameterization", PARAMETERIZATIONS)
-    sigma = chk.check_sigma(sigma, allow_estimate=True)
+    if isinstance(planes, (bool, np.bool_)):
+        planes = bool(planes)
+    else:
+        raise TypeError(f"planes: expected True or False, got {type(planes).__name__}")
+    if isinstance(sigma, str) and sigma == "auto":
+        sigma = "auto" if labels is None else 1.0
+    else:
+        sigma = chk.check_sigma(sigma, allow_estimate=True)
     opts: SolverOptions = as_options(options)
     if labels is None:
         return _estimate_auto(x1, x2, method=method, sigma=sigma, parameterization=parameterization,
                               initial=initial, options=opts, priors=priors, robust=robust, detection=detection,
-                              rng=chk.as_rng(0 if rng is None else rng))
+                              rng=chk.as_rng(0 if rng is None else rng), planes=planes)
     if detection is not None:
         raise ValueError("detection: only used with labels=None (automatic plane and outlier detection)")
     if rng is not None:
         raise ValueError("rng: only used with labels=None (the plane detection is random; with labels given "
                          "the estimate is deterministic)")
-    return estimate_labelled(x1, x2, labels, method=method, sigma=sigma, parameterization=parameterization,
-                             initial=initial, options=opts, priors=priors, robust=robust)
+    labels = chk.check_labels(labels, len(x1))
+    if not planes:
+        labels = np.where(labels == OUTLIER, OUTLIER, -1)
+    keep = labels != OUTLIER
+    if keep.all():
+        r = estimate_labelled(x1, x2, labels, method=method, sigma=sigma, parameterization=parameterization,
+                              initial=initial, options=opts, priors=priors, robust=robust)
+    else:  # matches labelled as outliers take no part
+        r = estimate_labelled(x1[keep], x2[keep], labels[keep], method=method, sigma=sigma,
+                              parameterization=parameterization, initial=initial, options=opts, priors=priors,
+                              robust=robust)
+        r = _full_result(r, x1, x2, labels, keep)
+    _warn_gross_outliers(r, keep)
+    return r
 
 
-def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, detection, rng):
+def _warn_gross_outliers(r, keep) -> None:
+    """Warn (GrossOutlierWarning) when labelled matches have residuals far beyond chi-square at sigma:
+    more than 1% of them, or at least 3, above 3 times the 99.99% bound of their term (chi2_2 for plane
+    points, chi2_1 for the rest), at the result's sigma."""
+    res, lab = r.residuals[keep], r.labels[keep]
+    if len(res) == 0 or not np.isfinite(r.sigma):
+        return
+    bound = np.where(lab >= 0, chi2_quantile(0.9999, 2), chi2_quantile(0.9999, 1))
+    gross = (res / r.sigma) ** 2 > 3.0 * bound
+    count = int(gross.sum())
+    if count >= max(3, 0.01 * len(res)):
+        warnings.warn(f"{count} of {len(res)} labelled matches have residuals beyond 3x the 99.99% chi-square "
+                      f"bound at sigma = {r.sigma:.3g} px (largest {res.max():.3g} px): gross outliers? Label them "
+                      f"{OUTLIER} (excluded), or pass labels=None to find them", GrossOutlierWarning, stacklevel=3)
+
+
+def _min_support(n: int) -> int:
+    """The smallest plane of automatic estimation among n matches: max(AUTO_MIN_POINTS, ceil(n / 500))."""
+    return max(AUTO_MIN_POINTS, -(-n // AUTO_SUPPORT_DIVISOR))
+
+
+def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, detection, rng,
+                   planes=True):
     """labels=None: detection + refinement + re-assignment; full-length labels and inliers."""
     if initial is not None:
         raise ValueError("initial: not supported with labels=None")
     if method == "linear" and robust is not None:
         raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
     opts = as_options(detection, PlaneDetectionOptions)
-    if sigma == "estimate":  # from the matches themselves, before any threshold is set
-        sigma = robust_sigma(x1, x2, detection=opts)
-    level, min_points = AUTO_LEVEL, AUTO_MIN_POINTS
-    t_F, t_H = inlier_thresholds(sigma, level)
-    rule, rounds = opts.assignment, opts.reassignment_rounds
-    if len(x1) < 8:
-        raise DegenerateError(f"x1, x2: {len(x1)} matches; automatic estimation needs at least 8 to find F "
+    n = len(x1)
+    if n < 8:
+        raise DegenerateError(f"x1, x2: {n} matches; automatic estimation needs at least 8 to find F "
                               "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
+    auto = sigma == "auto"
+    if sigma in ("auto", "estimate"):  # from the matches themselves, before any threshold is set
+        sigma = robust_sigma(x1, x2, detection=opts)
+    # "auto": planes and outliers are sought at a tolerance of at least 1 px (real planes have relief,
+    # real keypoints heavier tails than a Gaussian), F is refined on the matches within the measured noise
+    sigma_P = max(sigma, AUTO_PLANE_SIGMA) if auto else sigma
+    level, min_points = AUTO_LEVEL, _min_support(n)
+    t_F, t_H = inlier_thresholds(sigma_P, level)
+    rule, rounds = opts.assignment, opts.reassignment_rounds
     F = robust_F(x1, x2, t_F, 0.999, opts, refine_F)
     if F is None:
         raise DegenerateError("no epipole can be found: robust F estimation found no consistent set of 8 or more "
                               "matches (all matches on one plane? use fhgraph.estimate_homography)")
-    labels = detect_planes(x1, x2, sigma=sigma, F=F, min_points=min_points, level=level, rng=rng, options=opts)
     inl = sampson_F(F, x1, x2) < t_F
-    sub, _ = verify_labels(x1[inl], x2[inl], labels[inl], sigma=sigma, level=level)
-    labels = np.full(len(x1), -1)
-    labels[inl] = sub
-    best, best_total = None, np.inf
+    if not planes:  # F alone, refined on the matches within the epipolar bound of the noise
+        inl &= sampson_F(F, x1, x2) < inlier_thresholds(sigma, level)[0]
+        if inl.sum() < 8:
+            raise DegenerateError(f"only {int(inl.sum())} matches are within the epipolar bound of sigma = "
+                                  f"{sigma:.3g} px; F needs at least 8")
+        r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
+                              parameterization=parameterization, options=options, priors=priors, robust=robust,
+                              initial=None if method == "linear" else {"F": F})
+        return _full_result(r, x1, x2, np.where(inl, -1, OUTLIER), inl)
+    # the plane search sees at most opts.max_matches matches (a stratified subsample); the
+    # re-assignment below labels all of them
+    sub = np.zeros(n, bool)
+    sub[stratified_subsample(x1, opts.max_matches, rng)] = True
+    found = detect_planes(x1[sub], x2[sub], sigma=sigma_P, F=F, min_points=_min_support(int(sub.sum())),
+                          level=level, rng=rng, options=opts)
+    labels = np.full(n, -1)
+    labels[sub] = found
+    use = inl & sub
+    checked, _ = verify_labels(x1[use], x2[use], labels[use], sigma=sigma_P, level=level)
+    labels = np.full(n, -1)
+    labels[use] = checked
+    graph = None
+    if rule == "energy":
+        graph = neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
+    best, best_total, H_prev = None, np.inf, {}
     for _ in range(rounds):
         for k in np.unique(labels[labels >= 0]):
-            if np.sum(labels == k) < min_points:
+            if np.sum(labels == k) < AUTO_MIN_POINTS:
                 labels[labels == k] = -1
+        warm = None
+        if method != "linear":  # from the current F and H (no 8-point F or DLT on all the matches again)
+            warm = {"F": F, "H": {int(k): H_prev[k] if k in H_prev else dlt_fit(x1[labels == k], x2[labels == k])
+                                  for k in np.unique(labels[use & (labels >= 0)])}}
         try:
-            r = estimate_labelled(x1[inl], x2[inl], labels[inl], method=method, sigma=sigma,
-                                  parameterization=parameterization, options=options, priors=priors, robust=robust)
+            r = estimate_labelled(x1[use], x2[use], labels[use], method=method, sigma=sigma,
+                                  parameterization=parameterization, options=options, priors=priors, robust=robust,
+                                  initial=warm)
         except DegenerateError:
             if best is not None:
                 break
             raise
+        plane_sigma = None
+        if auto:  # each plane's own tolerance: sigma^2 + tau_k^2, its relief measured from its matches
+            tau = plane_tolerances(r.H, x1, x2, labels, sigma)
+            plane_sigma = {k: float(np.sqrt(sigma**2 + t**2)) for k, t in tau.items()}
         new_labels, new_inl, total = assignment_scores(r.F, r.H, x1, x2, sigma, t_F, t_H,
-                                                       "chi2" if rule == "energy" else rule)
+                                                       "chi2" if rule == "energy" else rule, plane_sigma)
         if rule == "energy":
-            new_labels = energy_assignment(x1, x2, r.F, r.H, labels, sigma=sigma, level=level, options=opts, rng=rng)
+            new_labels = energy_assignment(x1, x2, r.F, r.H, labels, sigma=sigma, level=level, options=opts, rng=rng,
+                                           graph=graph, plane_sigma=plane_sigma)
+        for k in np.unique(new_labels[new_labels >= 0]):  # the minimum support of N matches
+            if np.sum(new_labels == k) < min_points:
+                new_labels[new_labels == k] = -1
         if total >= best_total:
             break
-        best, best_total, best_sets = r, total, (labels.copy(), inl.copy())
-        if np.array_equal(new_labels, labels) and np.array_equal(new_inl, inl):
+        best, best_total, best_sets = r, total, (labels.copy(), use.copy())
+        F, H_prev = r.F, dict(r.H)
+        if np.array_equal(new_labels, labels) and np.array_equal(new_inl, use):
             break
-        labels, inl = new_labels, new_inl
-    labels, inl = best_sets
-    ids = sorted(best.H)
-    residuals, _ = cost_terms(best.F, [best.H[k] for k in ids], ids, x1, x2, labels)
-    return replace(best, labels=labels, inliers=inl, residuals=residuals)
+        labels, use = new_labels, new_inl
+    labels, use = best_sets
+    if auto and sigma_P > sigma:  # F and H refined on the matches within the epipolar bound of the noise
+        t_F_m = inlier_thresholds(sigma, level)[0]
+        tight = use & (sampson_F(best.F, x1, x2) < t_F_m)
+        for k in np.unique(labels[labels >= 0]):  # a plane with too few of them keeps all its matches
+            if np.sum(tight & (labels == k)) < AUTO_MIN_POINTS:
+                tight |= use & (labels == k)
+        if tight.sum() < use.sum():
+            warm = None if method == "linear" else best
+            try:
+                best = estimate_labelled(x1[tight], x2[tight], labels[tight], method=method, sigma=sigma,
+                                         parameterization=parameterization, options=options, priors=priors,
+                                         robust=robust, initial=warm)
+            except DegenerateError:
+                pass
+    return _full_result(best, x1, x2, np.where(use, labels, OUTLIER), use)
+
+
+def _full_result(r, x1, x2, labels, inliers):
+    """The result r of the refinement on the inliers, with labels, inliers and residuals of all matches."""
+    ids = sorted(r.H)
+    residuals, _ = cost_terms(r.F, [r.H[k] for k in ids], ids, x1, x2, np.maximum(labels, -1))
+    return replace(r, labels=labels, inliers=inliers, residuals=residuals)

@@ -192,6 +192,8 @@ class ViewGraph:
             raise ValueError(f"i, j: expected two different views, got {i} and {j}")
         x_i, x_j = chk.check_pair(x_i, x_j)
         labels = chk.check_labels(labels, len(x_i))
+        if np.any(labels == -2):
+            raise ValueError("labels: -2 (outlier) is not accepted by add_pair; drop those matches first")
         if tracks is not None:
             tracks = np.asarray(tracks)
             if tracks.shape != (len(x_i),) or not np.issubdtype(tracks.dtype, np.integer):

@@ -87,7 +87,8 @@ def test_pair_lengths_and_empty_pair(sc):
     (np.zeros((60, 1), int), ValueError, "labels: expected shape (60,), one label per point, got (60, 1)"),
     (np.r_[np.full(58, -1.0), 0.5, np.nan], ValueError,
      "labels: expected integral values (-1 or plane ids >= 0), got [0.5, nan]"),
-    (np.r_[np.full(58, -1), -2, -7], ValueError, "labels: expected -1 (no plane) or plane ids >= 0, got [-7, -2]"),
+    (np.r_[np.full(58, -1), -3, -7], ValueError,
+     "labels: expected -1 (no plane), -2 (outlier) or plane ids >= 0, got [-7, -3]"),
     (np.r_[np.full(59, -1), 2**62 + 1], ValueError, f"labels: expected plane ids below 2**62, got [{2**62 + 1}]"),
 ])
 def test_bad_labels_name_the_argument(sc, bad, exc, message):

@@ -281,7 +281,7 @@ def test_wrong_types(scene):
 
 @pytest.mark.parametrize("labels,match", [
     (np.zeros(39), r"labels: expected shape \(40,\)"),
-    (np.full(40, -2), r"labels: expected -1 \(no plane\) or plane ids >= 0, got \[-2\]"),
+    (np.full(40, -3), r"labels: expected -1 \(no plane\), -2 \(outlier\) or plane ids >= 0, got \[-3\]"),
     (np.full(40, 0.5), "labels: expected integral values"),
 ])
 def test_bad_labels(scene, labels, match):

@@ -26,6 +26,7 @@ from hypothesis.extra import numpy as hnp
 import fhgraph
 from fhgraph import geometry as geo
 from fhgraph import metrics
+from fhgraph.api import GrossOutlierWarning
 from fhgraph.geometry import parameterization as par
 from fhgraph.simulate import simulate
 from fhgraph.testing import matrix_central_difference
@@ -44,6 +45,7 @@ def outcome(fn, *args, **kwargs):
     """fn(*args, **kwargs) with warnings as errors: the result, or the allowed exception it raised."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        warnings.simplefilter("ignore", GrossOutlierWarning)  # the documented warning on such data
         try:
             out = fn(*args, **kwargs)
             event(f"returned {type(out).__name__}")

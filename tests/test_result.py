@@ -113,4 +113,4 @@ def test_auto_result_has_outliers_and_they_survive(all_results):
     d = through_json(all_results[-1])
     inliers = np.array(d["inliers"])
     assert not inliers.all() and inliers.any()
-    assert np.all(np.array(d["labels"])[~inliers] == -1)
+    assert np.all(np.array(d["labels"])[~inliers] == -2)  # outliers: -2, on no plane: -1

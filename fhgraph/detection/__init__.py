@@ -1,15 +1,18 @@
 """Plane detection from two-view matches: the robust front end (numpy, scipy, OpenCV; never GTSAM)."""
 
 from .compatible import compatible_homography
-from .labelling import energy_assignment
+from .labelling import energy_assignment, neighbour_graph
 from .options import F_METHODS, REFITS, PlaneDetectionOptions
 from .ransac import detect_planes
 from .robust_f import robust_F
 from .scale import assignment_scores, robust_sigma
+from .subsample import stratified_subsample
+from .tolerance import OUTLIER, plane_tolerances
 from .thresholds import chi2_quantile, inlier_thresholds
 
 __all__ = [
     "F_METHODS",
+    "OUTLIER",
     "PlaneDetectionOptions",
     "REFITS",
     "assignment_scores",
@@ -18,6 +21,9 @@ __all__ = [
     "detect_planes",
     "energy_assignment",
     "inlier_thresholds",
+    "neighbour_graph",
+    "plane_tolerances",
     "robust_F",
     "robust_sigma",
+    "stratified_subsample",
 ]

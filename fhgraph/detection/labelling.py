@@ -351,14 +351,19 @@ def energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_poin
     return out
 
 
-def energy_assignment(x1, x2, F, H: dict, labels, *, sigma=1.0, level=0.99, options=None, rng=None) -> np.ndarray:
+def energy_assignment(x1, x2, F, H: dict, labels, *, sigma=1.0, level=0.99, options=None, rng=None,
+                      graph=None, plane_sigma=None) -> np.ndarray:
     """Labels of all matches for given F and plane homographies, by the energy of this module.
 
     Used by ``fhgraph.estimate(labels=None)`` after the joint refinement: the homographies stay fixed
     (no refits, no new candidates); each match takes a plane, or no plane (-1), minimizing the Sampson
     data term, the smoothness between neighbouring matches and the cost per plane, from ``labels``.
     Matches that fail the epipolar test (S_F >= sigma^2 chi2_1(level)) get -1. Planes left with fewer
-    than 4 matches get -1 too. Returns labels with the keys of ``H`` (and -1).
+    than 4 matches get -1 too. Returns labels with the keys of ``H`` (and -1). ``graph``: the edges
+    (i, j, w) of :func:`neighbour_graph` of the matches (x1, x2), when already built (they depend on
+    the matches and the options only). ``plane_sigma``: optional dict plane id -> the tolerance
+    sqrt(sigma^2 + tau_k^2) (pixels) of that plane's homography errors
+    (:func:`fhgraph.detection.tolerance.plane_tolerances`); its data term is then S_H,k / sigma_k^2.
     """
     opts: PlaneDetectionOptions = as_options(options, PlaneDetectionOptions)
     gen = chk.as_rng(rng)
@@ -368,10 +373,12 @@ def energy_assignment(x1, x2, F, H: dict, labels, *, sigma=1.0, level=0.99, opti
     chi2_2 = t_H / sigma**2
     if not ids:
         return np.full(len(x1), -1, dtype=np.int64)
-    D = _energy_data(np.stack([sampson_H(H[k], x1, x2) for k in ids]) / sigma**2, F_ok, chi2_2)
+    sk = {k: sigma for k in ids} if plane_sigma is None else {k: plane_sigma.get(k, sigma) for k in ids}
+    D = _energy_data(np.stack([sampson_H(H[k], x1, x2) / sk[k] ** 2 for k in ids]), F_ok, chi2_2)
     pos = {k: n for n, k in enumerate(ids)}
     init = np.array([pos.get(int(v), -1) for v in labels], dtype=np.int64)
-    ei, ej, w = neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
+    ei, ej, w = graph if graph is not None else neighbour_graph(np.column_stack([x1, x2]), opts.neighbours,
+                                                                  opts.smoothness)
     lab, _ = minimize(lambda _: D, lambda m: None, [None] * len(ids), init, ei, ej, w, opts.label_cost,
                                  gen)
     out = np.where(lab < 0, -1, np.asarray(ids, dtype=np.int64)[np.maximum(lab, 0)])

@@ -45,6 +45,14 @@ class PlaneDetectionOptions:
             threshold is the bound on the Sampson distance, as here) or "magsac"
             (``cv2.USAC_MAGSAC``, MAGSAC++, which reads the threshold as an upper bound of the noise).
         F_max_iterations: iteration limit passed to OpenCV.
+        F_max_matches: most matches given to OpenCV's robust F (a spatially stratified subsample,
+            :func:`fhgraph.detection.subsample.stratified_subsample`; the F found is scored and refined
+            on all matches). OpenCV's USAC throws ``bad_alloc`` at about 50,000 matches and crashes the
+            process at about 70,000 (issue 14).
+        max_matches: most matches the plane search works on (``fhgraph.estimate(labels=None)``): above
+            it, planes are found in a stratified subsample of this size and every match is then
+            assigned to them by the re-assignment (the search costs grow faster than N; the
+            assignment is linear). Above the 2084 matches of the largest AdelaideRMF-H scene.
         F_refinement_rounds: rounds of Sampson LM refinement of F (``fhgraph.estimate`` with
             ``method="separate"`` and no planes) on its current inliers, each followed by a recount of
             the inliers; 0 keeps OpenCV's F. The refinement belongs to the refinement layer, which the
@@ -93,6 +101,8 @@ class PlaneDetectionOptions:
     estimate_F: bool = True
     F_method: str = "accurate"
     F_max_iterations: int = 10_000
+    F_max_matches: int = 5000
+    max_matches: int = 2500
     F_refinement_rounds: int = 2
     min_width: float = 3.0
     refit: str = "dlt"
@@ -107,7 +117,8 @@ class PlaneDetectionOptions:
 
     def __post_init__(self):
         for name, low in (("max_iterations", 1), ("batch_size", 1), ("refinement_rounds", 0),
-                          ("F_max_iterations", 1), ("F_refinement_rounds", 0), ("reassignment_rounds", 1)):
+                          ("F_max_iterations", 1), ("F_refinement_rounds", 0), ("reassignment_rounds", 1),
+                          ("F_max_matches", 8), ("max_matches", 8)):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < low:
                 raise ValueError(f"{name}: expected an integer >= {low}, got {val!r}")

@@ -249,7 +249,7 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
         rng: numpy.random.Generator, int seed or None. Same seed, same labels (OpenCV's USAC uses its
             own fixed seed).
         options: :class:`PlaneDetectionOptions` or a dict of its field names.
-        refine_F: callable (x1, x2) -> F (3, 3), the Sampson refinement of step 1 (see
+        refine_F: callable (x1, x2, F0) -> F (3, 3), the Sampson refinement of step 1 (see
             :func:`fhgraph.detection.robust_F`); None: OpenCV's F is kept. :func:`fhgraph.detect_planes`
             passes :func:`fhgraph.front_end.refine_F` (Sampson LM by ``fhgraph.estimate``).
 

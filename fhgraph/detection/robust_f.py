@@ -11,6 +11,7 @@ import numpy as np
 
 from ..geometry import normalize_matrix, sampson_F
 from .options import PlaneDetectionOptions
+from .subsample import stratified_subsample
 
 __all__ = ["robust_F"]
 
@@ -22,9 +23,11 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
         x1, x2: (N, 2) float pixel coordinates in views 1 and 2.
         t_F: inlier bound on the Sampson error (14), pixels^2 (OpenCV gets sqrt(t_F) pixels).
         confidence: OpenCV's RANSAC confidence, in (0, 1).
-        opts: ``F_method``, ``F_max_iterations`` and ``F_refinement_rounds`` are read.
-        refine_F: callable (x1, x2) -> F (3, 3) refining F on the given matches (raising ValueError
-            when it cannot); with it, up to ``opts.F_refinement_rounds`` rounds refit F on its inliers
+        opts: ``F_method``, ``F_max_iterations``, ``F_max_matches`` (OpenCV sees at most that many
+            matches, a :func:`fhgraph.detection.subsample.stratified_subsample`; its F is then scored
+            and refined on all of them) and ``F_refinement_rounds`` are read.
+        refine_F: callable (x1, x2, F0) -> F (3, 3) refining F on the given matches from F0 (raising
+            ValueError when it cannot); with it, up to ``opts.F_refinement_rounds`` rounds refit F on its inliers
             and recount them, while the inlier set does not shrink. None: OpenCV's F is kept.
 
     Returns:
@@ -33,20 +36,29 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
     import cv2
 
     method = cv2.USAC_MAGSAC if opts.F_method == "magsac" else cv2.USAC_ACCURATE
+    # OpenCV's USAC runs out of memory (bad_alloc) at about 50,000 matches and takes the process down
+    # (segfault) at about 70,000: it only ever sees a stratified subsample; all matches are scored after
+    sub = stratified_subsample(x1, opts.F_max_matches, np.random.default_rng(0))
     try:
-        F, _ = cv2.findFundamentalMat(x1.astype(np.float64), x2.astype(np.float64), method,
+        F, _ = cv2.findFundamentalMat(x1[sub].astype(np.float64), x2[sub].astype(np.float64), method,
                                       float(np.sqrt(t_F)), float(confidence), int(opts.F_max_iterations))
-    except cv2.error:
+    except cv2.error as exc:
+        if "Insufficient memory" in str(exc) or "bad_alloc" in str(exc):
+            raise MemoryError(f"OpenCV's findFundamentalMat ran out of memory on {len(sub)} matches") from exc
         return None
     if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
         return None
-    F = normalize_matrix(F)
+    return _refined(normalize_matrix(F), x1, x2, t_F, opts, refine_F)
+
+
+def _refined(F, x1, x2, t_F, opts, refine_F):
+    """F after the refinement rounds of :func:`robust_F` on its inliers, or None (fewer than 8)."""
     inl = sampson_F(F, x1, x2) < t_F
     for _ in range(opts.F_refinement_rounds if refine_F is not None else 0):
         if inl.sum() < 8:
             break
         try:
-            F_new = refine_F(x1[inl], x2[inl])
+            F_new = refine_F(x1[inl], x2[inl], F)
         except ValueError:  # DegenerateError included: keep the current F
             break
         new = sampson_F(F_new, x1, x2) < t_F

@@ -16,6 +16,7 @@ from ..geometry import sampson_F, sampson_H
 from ..options import as_options
 from .options import PlaneDetectionOptions
 from .robust_f import robust_F
+from .subsample import stratified_subsample
 from .thresholds import inlier_thresholds
 
 __all__ = ["assignment_scores", "robust_sigma"]
@@ -102,8 +103,9 @@ def _planar_scale(x1, x2, F, s_F, probe, level):
     sigma_H."""
     import cv2
 
+    sub = stratified_subsample(x1, PlaneDetectionOptions().F_max_matches, np.random.default_rng(0))
     try:
-        H, _ = cv2.findHomography(x1.astype(np.float64), x2.astype(np.float64), cv2.USAC_MAGSAC,
+        H, _ = cv2.findHomography(x1[sub].astype(np.float64), x2[sub].astype(np.float64), cv2.USAC_MAGSAC,
                                   float(np.sqrt(inlier_thresholds(probe, level)[1])), maxIters=2000,
                                   confidence=0.999)
     except cv2.error:
@@ -121,7 +123,7 @@ def _planar_scale(x1, x2, F, s_F, probe, level):
 _LN4 = math.log(4.0)
 
 
-def assignment_scores(F, H: dict, x1, x2, sigma, t_F, t_H, rule="gric"):
+def assignment_scores(F, H: dict, x1, x2, sigma, t_F, t_H, rule="gric", plane_sigma=None):
     """(labels, inliers, total score) of all matches under F and the planes' H (dict id -> (3, 3)).
 
     The per-match scores of model selection (``PlaneDetectionOptions.assignment``): under rule "gric"
@@ -129,19 +131,23 @@ def assignment_scores(F, H: dict, x1, x2, sigma, t_F, t_H, rule="gric"):
     2 ln 4 for a plane whose chi-square test S_H,k <= t_H passes, S_F / sigma^2 + 3 ln 4 for no plane;
     under "chi2" to the best plane whose test passes, else to no plane. Matches failing the epipolar
     test (S_F >= t_F) are outliers (label -1, inliers False) at the fixed cost t_F / sigma^2 + 3 ln 4.
-    The total score sums them. x1, x2 (N, 2) pixels; sigma pixels; t_F, t_H pixels^2.
+    The total score sums them. x1, x2 (N, 2) pixels; sigma pixels; t_F, t_H pixels^2. ``plane_sigma``:
+    optional dict plane id -> sigma_k = sqrt(sigma^2 + tau_k^2), the tolerance of that plane: its
+    scores are S_H,k / sigma_k^2 and its test S_H,k <= t_H sigma_k^2 / sigma^2.
     """
     n = len(x1)
     sF = sampson_F(F, x1, x2) / sigma**2
     inl = sF * sigma**2 < t_F
     best = sF + 3 * _LN4
     lab = np.full(n, -1)
+    c2 = t_H / sigma**2
     for k, Hk in H.items():
-        sH = sampson_H(Hk, x1, x2) / sigma**2
+        s_k = sigma if plane_sigma is None else plane_sigma.get(k, sigma)
+        sH = sampson_H(Hk, x1, x2) / s_k**2
         if rule == "gric":
-            cand = inl & (sH * sigma**2 <= t_H) & (sH + 2 * _LN4 < best)
+            cand = inl & (sH <= c2) & (sH + 2 * _LN4 < best)
         else:  # chi2: any plane whose test passes beats "no plane"; the best such plane wins
-            cand = inl & (sH * sigma**2 <= t_H) & ((lab < 0) | (sH + 2 * _LN4 < best))
+            cand = inl & (sH <= c2) & ((lab < 0) | (sH + 2 * _LN4 < best))
         lab[cand] = k
         best = np.where(cand, sH + 2 * _LN4, best)
     out_cost = t_F / sigma**2 + 3 * _LN4
