@@ -199,12 +199,15 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
     opts = as_options(detection, PlaneDetectionOptions)
     n = len(x1)
+    auto = sigma == "auto"
+    if n < 8 and sigma != "estimate":
+        raise DegenerateError(f"x1, x2: {n} matches; automatic estimation needs at least 8 to find F "
+                              "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
+    if sigma in ("auto", "estimate"):  # from the matches themselves, before any threshold is set
+        sigma = robust_sigma(x1, x2, detection=opts)
     if n < 8:
         raise DegenerateError(f"x1, x2: {n} matches; automatic estimation needs at least 8 to find F "
                               "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
-    auto = sigma == "auto"
-    if sigma in ("auto", "estimate"):  # from the matches themselves, before any threshold is set
-        sigma = robust_sigma(x1, x2, detection=opts)
     # "auto": planes and outliers are sought at a tolerance of at least 1 px (real planes have relief,
     # real keypoints heavier tails than a Gaussian), F is refined on the matches within the measured noise
     sigma_P = max(sigma, AUTO_PLANE_SIGMA) if auto else sigma

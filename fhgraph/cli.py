@@ -285,11 +285,9 @@ def _estimate(args) -> int:
     _check_output(args.json, "--json")
     if args.covariance and args.method == "linear":
         raise CLIError("--covariance: the linear method has no covariance; use --method joint or separate")
-    if args.no_planes:
-        labels = -np.ones(len(x1), int)
-    try:
+    try:  # --no-planes: a robust F alone from raw matches (wrong ones rejected, label -2)
         r = fhgraph.estimate(x1, x2, labels, method=args.method, sigma=args.sigma,
-                             rng=args.seed if labels is None else None)
+                             rng=args.seed if labels is None else None, planes=not args.no_planes)
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
     doc = r.to_dict()
@@ -358,12 +356,15 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("estimate", help="estimate F and homographies from a CSV or NPZ file of matches")
     e.add_argument("matches", help="CSV with header x1,y1,x2,y2[,label column] or NPZ with x1, x2[, labels]")
     g = e.add_mutually_exclusive_group()
-    g.add_argument("--labels", metavar="COLUMN", help="column (CSV) or array (NPZ) of plane labels, -1 = none")
-    g.add_argument("--no-planes", action="store_true", help="estimate F alone")
+    g.add_argument("--labels", metavar="COLUMN",
+                   help="column (CSV) or array (NPZ) of plane labels, -1 = on no plane, -2 = outlier (excluded)")
+    g.add_argument("--no-planes", action="store_true",
+                   help="a robust F alone (wrong matches found and rejected, no planes)")
     e.add_argument("--method", choices=["joint", "separate", "linear"], default="joint",
                    help="joint (F and H in one graph, default), separate (F and each H alone) or linear")
-    e.add_argument("--sigma", type=_sigma_arg, default=1.0,
-                   help="noise, px, or 'estimate' (from the matches; the best F from raw matches)")
+    e.add_argument("--sigma", type=lambda t: "auto" if t == "auto" else _sigma_arg(t), default="auto",
+                   help="noise, px, 'estimate' or 'auto' (default: 1 px with --labels, else measured from "
+                        "the matches, see fhgraph.estimate)")
     e.add_argument("--covariance", action="store_true", help="also write the covariances")
     e.add_argument("--seed", type=_seed_arg, default=0,
                    help="seed of the automatic plane and outlier detection (without --labels or --no-planes)")

@@ -36,7 +36,7 @@ def test_labels_none_finds_planes_and_outliers():
         assert r.labels.shape == (len(x1),) and r.inliers.shape == (len(x1),)
         assert (~r.inliers[~good]).mean() > 0.9  # outliers found
         assert (~r.inliers[good]).mean() < 0.05  # few good matches lost
-        assert np.all(r.labels[~r.inliers] == -1)
+        assert np.all(r.labels[~r.inliers] == -2)  # outliers are -2, matches on no plane -1
         errs.append(misclassification(r.labels, truth))
         oracle = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
         ratios.append(epipolar_error(r.F, sc.x1_true, sc.x2_true) / epipolar_error(oracle.F, sc.x1_true, sc.x2_true))
