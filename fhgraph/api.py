@@ -69,6 +69,8 @@ AUTO_LEVEL = 0.99
 AUTO_MIN_POINTS = 8
 #: ... and with fewer than N / AUTO_SUPPORT_DIVISOR of the N matches (0.2%: 8 up to N = 4000, 200 at 10^5)
 AUTO_SUPPORT_DIVISOR = 500
+#: the energy's cost per plane is label_cost * max(1, n / AUTO_COST_MATCHES) for n matches searched
+AUTO_COST_MATCHES = 1000
 #: with sigma="auto", planes and outliers are sought at max(sigma, AUTO_PLANE_SIGMA) px (see estimate)
 AUTO_PLANE_SIGMA = 1.0
 
@@ -214,6 +216,8 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     level, min_points = AUTO_LEVEL, _min_support(n)
     t_F, t_H = inlier_thresholds(sigma_P, level)
     rule, rounds = opts.assignment, opts.reassignment_rounds
+    if rule == "energy" and n > opts.max_matches:  # alpha-expansion over all N matches is not linear
+        rule = "chi2"
     F = robust_F(x1, x2, t_F, 0.999, opts, refine_F)
     if F is None:
         raise DegenerateError("no epipole can be found: robust F estimation found no consistent set of 8 or more "
@@ -232,7 +236,11 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     # re-assignment below labels all of them
     sub = np.zeros(n, bool)
     sub[stratified_subsample(x1, opts.max_matches, rng)] = True
-    found = detect_planes(x1[sub], x2[sub], sigma=sigma_P, F=F, min_points=_min_support(int(sub.sum())),
+    # the cost of a plane grows with the number of matches searched: at a fixed cost, the chance
+    # alignments of dense points off the planes (and along their meeting lines) pay for planes of their own
+    n_sub = int(sub.sum())
+    opts = replace(opts, label_cost=opts.label_cost * max(1.0, n_sub / AUTO_COST_MATCHES))
+    found = detect_planes(x1[sub], x2[sub], sigma=sigma_P, F=F, min_points=_min_support(n_sub),
                           level=level, rng=rng, options=opts)
     labels = np.full(n, -1)
     labels[sub] = found

@@ -252,7 +252,7 @@ def _energy_data(S: np.ndarray, F_ok: np.ndarray, chi2_2: float) -> np.ndarray:
 
 
 #: most local candidates kept for the energy labelling (the best by inlier count, distinct inlier sets)
-_MAX_LOCAL = 60
+_MAX_LOCAL = 30
 
 
 def _local_hypotheses(X1, x2n, F_ok, A, e2, Z, gen, m: int, k: int) -> np.ndarray:

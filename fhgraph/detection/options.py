@@ -12,7 +12,7 @@ from .. import _checks as chk
 __all__ = ["F_METHODS", "REFITS", "PlaneDetectionOptions"]
 
 
-F_METHODS = ("magsac", "accurate")
+F_METHODS = ("magsac", "accurate", "both", "adaptive")
 
 REFITS = ("compatible", "dlt")
 
@@ -41,9 +41,13 @@ class PlaneDetectionOptions:
             refinement, see ``F_refinement_rounds``) to reject points that are outliers of the
             epipolar geometry and to draw compatible samples. False: no F at all (4-point samples,
             no epipolar outlier test).
-        F_method: "accurate" (``cv2.USAC_ACCURATE``: GC-RANSAC local optimization, SPRT; its
+        F_method: "adaptive" (the default, see below), "accurate" (``cv2.USAC_ACCURATE``: GC-RANSAC local optimization, SPRT; its
             threshold is the bound on the Sampson distance, as here) or "magsac"
-            (``cv2.USAC_MAGSAC``, MAGSAC++, which reads the threshold as an upper bound of the noise).
+            (``cv2.USAC_MAGSAC``, MAGSAC++, which reads the threshold as an upper bound of the noise),
+            or "both": each, refined, and the one of least MSAC score sum_i min(S_F,i, t_F) over all
+            matches is kept (more robust at high outlier ratios, twice OpenCV's time); or "adaptive":
+            "both" only when fewer than ``robust_f.ADAPTIVE_INLIER_RATIO`` (35%) of the matches are
+            inliers of the first F.
         F_max_iterations: iteration limit passed to OpenCV.
         F_max_matches: most matches given to OpenCV's robust F (a spatially stratified subsample,
             :func:`fhgraph.detection.subsample.stratified_subsample`; the F found is scored and refined
@@ -52,7 +56,9 @@ class PlaneDetectionOptions:
         max_matches: most matches the plane search works on (``fhgraph.estimate(labels=None)``): above
             it, planes are found in a stratified subsample of this size and every match is then
             assigned to them by the re-assignment (the search costs grow faster than N; the
-            assignment is linear). Above the 2084 matches of the largest AdelaideRMF-H scene.
+            assignment is linear; with more matches than this the "energy" re-assignment becomes
+            "chi2", as alpha-expansion over 10^5 matches takes about 20 s). Above the 2084 matches
+            of the largest AdelaideRMF-H scene.
         F_refinement_rounds: rounds of Sampson LM refinement of F (``fhgraph.estimate`` with
             ``method="separate"`` and no planes) on its current inliers, each followed by a recount of
             the inliers; 0 keeps OpenCV's F. The refinement belongs to the refinement layer, which the
@@ -91,7 +97,10 @@ class PlaneDetectionOptions:
         neighbours: k of the k-nearest-neighbour graph of the smoothness term.
         label_cost: beta of the energy, the cost of one plane (in units of S_H / sigma^2).
         local_samples: candidate homographies drawn from neighbourhoods (3 matches among the
-            ``neighbours`` nearest of a random match, compatible with F) for the energy labelling.
+            ``neighbours`` nearest of a random match, compatible with F) for the energy labelling; at
+            most 30 of them (the best by inlier count, distinct inlier sets) become labels. 150 and 30
+            (from 300 and 60): AdelaideRMF-H ``estimate(None)``, 2 runs, 5.48% against 5.15%
+            misclassification at 104 against 116 ms per scene (issue 15's 100 ms budget).
     """
 
     max_iterations: int = 2000
@@ -99,7 +108,7 @@ class PlaneDetectionOptions:
     refinement_rounds: int = 10
     compatible: bool = True
     estimate_F: bool = True
-    F_method: str = "accurate"
+    F_method: str = "adaptive"
     F_max_iterations: int = 10_000
     F_max_matches: int = 5000
     max_matches: int = 2500
@@ -113,7 +122,7 @@ class PlaneDetectionOptions:
     smoothness: float = 1.0
     neighbours: int = 10
     label_cost: float = 40.0
-    local_samples: int = 300
+    local_samples: int = 150
 
     def __post_init__(self):
         for name, low in (("max_iterations", 1), ("batch_size", 1), ("refinement_rounds", 0),

@@ -231,7 +231,7 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
        (a plane only takes matches that pass its inlier test; chi2_2(level) for "no plane"), a Potts
        term between neighbouring matches in (x1, x2) (``options.smoothness``, ``options.neighbours``)
        and a cost per plane (``options.label_cost``), by alpha-expansion over the planes found and up
-       to 60 more candidates from local samples (``options.local_samples``), refitting the planes
+       to 30 more candidates from local samples (``options.local_samples``), refitting the planes
        until the energy stops decreasing. Planes left with fewer than ``min_points`` points, whose
        points are collinear, or that fail the a-contrario test (``options.max_nfa``, a hundred times
        stricter here, as their homographies were fitted to the matches tested), are dropped.

@@ -13,7 +13,10 @@ from ..geometry import normalize_matrix, sampson_F
 from .options import PlaneDetectionOptions
 from .subsample import stratified_subsample
 
-__all__ = ["robust_F"]
+__all__ = ["ADAPTIVE_INLIER_RATIO", "robust_F"]
+
+#: F_method="adaptive": below this inlier ratio of the first (USAC_ACCURATE) F, MAGSAC++ is tried too
+ADAPTIVE_INLIER_RATIO = 0.35
 
 
 def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions, refine_F=None):
@@ -35,20 +38,33 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
     """
     import cv2
 
-    method = cv2.USAC_MAGSAC if opts.F_method == "magsac" else cv2.USAC_ACCURATE
+    methods = {"magsac": [cv2.USAC_MAGSAC], "accurate": [cv2.USAC_ACCURATE],
+               "both": [cv2.USAC_ACCURATE, cv2.USAC_MAGSAC], "adaptive": [cv2.USAC_ACCURATE, cv2.USAC_MAGSAC]
+               }[opts.F_method]
     # OpenCV's USAC runs out of memory (bad_alloc) at about 50,000 matches and takes the process down
     # (segfault) at about 70,000: it only ever sees a stratified subsample; all matches are scored after
     sub = stratified_subsample(x1, opts.F_max_matches, np.random.default_rng(0))
-    try:
-        F, _ = cv2.findFundamentalMat(x1[sub].astype(np.float64), x2[sub].astype(np.float64), method,
-                                      float(np.sqrt(t_F)), float(confidence), int(opts.F_max_iterations))
-    except cv2.error as exc:
-        if "Insufficient memory" in str(exc) or "bad_alloc" in str(exc):
-            raise MemoryError(f"OpenCV's findFundamentalMat ran out of memory on {len(sub)} matches") from exc
-        return None
-    if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
-        return None
-    return _refined(normalize_matrix(F), x1, x2, t_F, opts, refine_F)
+    best, best_cost = None, np.inf
+    for method in methods:
+        if best is not None and opts.F_method == "adaptive" \
+                and np.mean(sampson_F(best, x1, x2) < t_F) >= ADAPTIVE_INLIER_RATIO:
+            break  # enough inliers: the first estimate is trusted
+        try:
+            F, _ = cv2.findFundamentalMat(x1[sub].astype(np.float64), x2[sub].astype(np.float64), method,
+                                          float(np.sqrt(t_F)), float(confidence), int(opts.F_max_iterations))
+        except cv2.error as exc:
+            if "Insufficient memory" in str(exc) or "bad_alloc" in str(exc):
+                raise MemoryError(f"OpenCV's findFundamentalMat ran out of memory on {len(sub)} matches") from exc
+            continue
+        if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
+            continue
+        F = _refined(normalize_matrix(F), x1, x2, t_F, opts, refine_F)
+        if F is None:
+            continue
+        cost = float(np.minimum(sampson_F(F, x1, x2), t_F).sum())  # MSAC score on all matches
+        if cost < best_cost:
+            best, best_cost = F, cost
+    return best
 
 
 def _refined(F, x1, x2, t_F, opts, refine_F):

@@ -1,0 +1,143 @@
+"""Raw matches (labels=None): the -2 outlier label and its round trip, planes=False, gross-outlier
+warnings, sigma="auto", the bounds on what OpenCV and the plane search are given."""
+
+import os
+import subprocess
+import sys
+import warnings
+
+import cv2
+import numpy as np
+import pytest
+
+import fhgraph
+from fhgraph.api import GrossOutlierWarning
+from fhgraph.detection import OUTLIER, PlaneDetectionOptions, plane_tolerances, robust_F, stratified_subsample
+from fhgraph.metrics import epipolar_error
+from fhgraph.simulate import simulate
+
+
+def contaminated(seed, wrong=0.3, sigma=1.0):
+    sc = simulate(3, sigma=sigma, points_per_plane=50, off_plane_points=50, rng=seed)
+    rng = np.random.default_rng(seed)
+    no = int(wrong / (1 - wrong) * len(sc.x1))
+    x1 = np.vstack([sc.x1, rng.uniform(-256, 256, (no, 2))])
+    x2 = np.vstack([sc.x2, rng.uniform(-256, 256, (no, 2))])
+    return sc, x1, x2, np.r_[np.ones(len(sc.x1), bool), np.zeros(no, bool)]
+
+
+def test_outliers_are_minus_two_and_the_round_trip_excludes_them():
+    sc, x1, x2, good = contaminated(0)
+    r = fhgraph.estimate(x1, x2, None)
+    assert set(np.unique(r.labels)) <= {-2, -1} | set(r.H)
+    np.testing.assert_array_equal(r.labels == OUTLIER, ~r.inliers)
+    assert (r.labels[~good] == OUTLIER).mean() > 0.9
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GrossOutlierWarning)
+        back = fhgraph.estimate(x1, x2, r.labels)  # -2 excluded: no gross outliers left
+    keep = r.labels != OUTLIER
+    alone = fhgraph.estimate(x1[keep], x2[keep], r.labels[keep])
+    np.testing.assert_allclose(back.F, alone.F, atol=1e-12)
+    np.testing.assert_array_equal(back.inliers, keep)
+    np.testing.assert_array_equal(back.labels, r.labels)
+    assert back.residuals.shape == (len(x1),)
+    # the old convention (outliers as -1) keeps the wrong matches in the estimate: it is flagged
+    with pytest.warns(GrossOutlierWarning, match="gross outliers"):
+        fhgraph.estimate(x1, x2, np.where(r.labels == OUTLIER, -1, r.labels))
+
+
+def test_verify_labels_and_check_keep_minus_two():
+    sc = simulate(2, points_per_plane=30, off_plane_points=10, rng=1)
+    labels = sc.labels.copy()
+    labels[:3] = -2
+    out, _ = fhgraph.verify_labels(sc.x1, sc.x2, labels)
+    assert np.all(out[:3] == -2)
+    with pytest.raises(ValueError, match=r"labels: expected -1 \(no plane\), -2 \(outlier\)"):
+        fhgraph.estimate(sc.x1, sc.x2, np.full(len(sc.x1), -3))
+
+
+def test_viewgraph_rejects_outlier_labels():
+    sc = simulate(1, points_per_plane=30, off_plane_points=10, rng=2)
+    g = fhgraph.ViewGraph()
+    with pytest.raises(ValueError, match="labels: -2 \\(outlier\\) is not accepted by add_pair"):
+        g.add_pair(0, 1, sc.x1, sc.x2, np.where(np.arange(len(sc.x1)) < 2, -2, sc.labels))
+
+
+@pytest.mark.parametrize("wrong", [0.3, 0.5, 0.7])
+def test_planes_false_is_a_robust_F_at_least_as_accurate_as_magsac(wrong):
+    ours, magsac = [], []
+    for seed in range(4):
+        sc, x1, x2, good = contaminated(seed, wrong)
+        r = fhgraph.estimate(x1, x2, None, planes=False)
+        assert r.H == {} and np.all(r.labels[r.inliers] == -1)
+        assert (~r.inliers[~good]).mean() > 0.9  # wrong matches rejected
+        F, _ = cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, 2.576, 0.999, 10000)
+        ours.append(epipolar_error(r.F, sc.x1_true, sc.x2_true))
+        magsac.append(epipolar_error(F, sc.x1_true, sc.x2_true))
+    assert np.median(ours) <= np.median(magsac)
+
+
+def test_planes_must_be_a_bool():
+    sc = simulate(1, points_per_plane=30, off_plane_points=10, rng=2)
+    with pytest.raises(TypeError, match="planes: expected True or False"):
+        fhgraph.estimate(sc.x1, sc.x2, None, planes="no")
+
+
+def test_sigma_auto_is_one_pixel_with_labels_and_measured_without():
+    sc = simulate(2, sigma=0.4, points_per_plane=80, off_plane_points=80, rng=5)
+    assert fhgraph.estimate(sc.x1, sc.x2, sc.labels).sigma == 1.0
+    r = fhgraph.estimate(sc.x1, sc.x2, None)
+    assert r.sigma == pytest.approx(0.4, rel=0.25)
+
+
+def test_plane_tolerance_measures_relief():
+    """tau_k = 0 within the noise for a flat plane; the excess scatter for a plane with relief."""
+    sc = simulate(2, sigma=0.0, points_per_plane=4000, off_plane_points=0, rng=3)
+    rng = np.random.default_rng(0)
+    sigma, relief = 0.5, 1.5
+    x1 = sc.x1 + rng.normal(0, sigma, sc.x1.shape)
+    x2 = sc.x2 + rng.normal(0, sigma, sc.x2.shape)
+    on = sc.labels == 1  # scatter about the plane, as much as relief tau adds, in both views
+    x1[on] += rng.normal(0, relief, (on.sum(), 2))
+    x2[on] += rng.normal(0, relief, (on.sum(), 2))
+    tau = plane_tolerances(sc.H, x1, x2, sc.labels, sigma)
+    assert tau[0] < 0.3 * sigma  # sqrt of a median of 2000 chi-square draws: about 0.2 sigma by chance
+    assert tau[1] == pytest.approx(relief, rel=0.1)
+
+
+def test_stratified_subsample_spreads_over_the_image():
+    gen = np.random.default_rng(0)
+    x = np.r_[gen.uniform(0, 10, (9000, 2)), gen.uniform(90, 100, (1000, 2))]
+    idx = stratified_subsample(x, 500, gen)
+    assert len(np.unique(idx)) == 500 and np.all(np.diff(idx) > 0)
+    assert 200 <= np.sum(x[idx, 0] > 50) <= 300  # the sparse corner keeps its share of the area
+    np.testing.assert_array_equal(stratified_subsample(x[:100], 500, gen), np.arange(100))
+
+
+def test_opencv_sees_at_most_F_max_matches(monkeypatch):
+    sc = simulate(2, points_per_plane=3000, off_plane_points=3000, rng=4)
+    sizes = []
+    real = cv2.findFundamentalMat
+
+    def spy(a, b, *args):
+        sizes.append(len(a))
+        return real(a, b, *args)
+
+    monkeypatch.setattr(cv2, "findFundamentalMat", spy)
+    F = robust_F(sc.x1, sc.x2, 6.63, 0.999, PlaneDetectionOptions(F_max_matches=2000))
+    assert sizes == [2000]
+    assert epipolar_error(F, sc.x1_true, sc.x2_true) < 0.5  # all matches scored
+
+
+@pytest.mark.skipif(not os.environ.get("FHGRAPH_SLOW"), reason="about a minute; set FHGRAPH_SLOW=1 "
+                    "(benchmarks/bench_raw.py runs it up to 10^5 matches)")
+def test_fifty_thousand_matches_do_not_take_the_process_down():
+    """Issue 14: OpenCV's USAC threw bad_alloc at 50,000 matches and segfaulted at 70,000."""
+    code = ("import fhgraph; from fhgraph.simulate import simulate\n"
+            "sc = simulate(3, points_per_plane=17000, off_plane_points=19000, rng=0)\n"
+            "r = fhgraph.estimate(sc.x1, sc.x2, None)\n"
+            "print(len(r.H), fhgraph.metrics.epipolar_error(r.F, sc.x1_true, sc.x2_true))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    planes, err = out.stdout.split()
+    assert 3 <= int(planes) <= 5 and float(err) < 0.2
