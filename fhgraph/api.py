@@ -252,6 +252,16 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     if rule == "energy":
         graph = neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
     best, best_total, H_prev = None, np.inf, {}
+    if not sub.all():  # the planes of the subsample, refined on it, label every match first
+        r = estimate_labelled(x1[use], x2[use], labels[use], method=method, sigma=sigma,
+                              parameterization=parameterization, options=options, priors=priors, robust=robust,
+                              initial=None if method == "linear" else {"F": F})
+        plane_sigma = None
+        if auto:
+            tau = plane_tolerances(r.H, x1, x2, labels, sigma)
+            plane_sigma = {k: float(np.sqrt(sigma**2 + t**2)) for k, t in tau.items()}
+        labels, use, _ = assignment_scores(r.F, r.H, x1, x2, sigma, t_F, t_H, "chi2", plane_sigma)
+        F, H_prev = r.F, dict(r.H)
     for _ in range(rounds):
         for k in np.unique(labels[labels >= 0]):
             if np.sum(labels == k) < AUTO_MIN_POINTS:

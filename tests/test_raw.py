@@ -1,7 +1,6 @@
 """Raw matches (labels=None): the -2 outlier label and its round trip, planes=False, gross-outlier
 warnings, sigma="auto", the bounds on what OpenCV and the plane search are given."""
 
-import os
 import subprocess
 import sys
 import warnings
@@ -129,10 +128,9 @@ def test_opencv_sees_at_most_F_max_matches(monkeypatch):
     assert epipolar_error(F, sc.x1_true, sc.x2_true) < 0.5  # all matches scored
 
 
-@pytest.mark.skipif(not os.environ.get("FHGRAPH_SLOW"), reason="about a minute; set FHGRAPH_SLOW=1 "
-                    "(benchmarks/bench_raw.py runs it up to 10^5 matches)")
 def test_fifty_thousand_matches_do_not_take_the_process_down():
-    """Issue 14: OpenCV's USAC threw bad_alloc at 50,000 matches and segfaulted at 70,000."""
+    """Issue 14: OpenCV's USAC threw bad_alloc at 50,000 matches and segfaulted at 70,000 (here 70,000;
+    about 6 s; benchmarks/bench_raw.py goes to 10^5)."""
     code = ("import fhgraph; from fhgraph.simulate import simulate\n"
             "sc = simulate(3, points_per_plane=17000, off_plane_points=19000, rng=0)\n"
             "r = fhgraph.estimate(sc.x1, sc.x2, None)\n"
