@@ -60,6 +60,8 @@ belong to one static scene, so one F relates them).
    * ``ours_joint_planes``: the same on the detected plane points only (F from the compatible
      homographies alone);
    * ``ours_auto``: ``fhgraph.estimate(x1, x2, None, sigma=--sigma).F`` when available;
+   * ``ours_default``: ``fhgraph.estimate(x1, x2, None).F`` at the library's defaults (``sigma="auto"``:
+     the noise measured, planes at max(sigma, 1 px), per-plane tolerances; issue 15);
    * ``ours_auto_estimate``: the same with ``sigma="estimate"`` (the noise level measured per scene
      from the matches), when the installed fhgraph supports it;
    * ``opencv_magsac``: ``cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, 2.576 sigma, 0.999, 10000)``
@@ -145,7 +147,8 @@ KNOBS = (
     ("confidence=0.99", {}, {"confidence": 0.99}),
     ("min_points=12", {}, {"min_points": 12}),
 )
-F_METHODS = ("ours_robust", "ours_joint", "ours_joint_planes", "ours_auto", "ours_auto_estimate", "opencv_magsac",
+F_METHODS = ("ours_robust", "ours_joint", "ours_joint_planes", "ours_auto", "ours_auto_estimate", "ours_default",
+             "opencv_magsac",
              "poselib", "reference")
 CONFIDENCE = 0.999
 F_ITERATIONS = 10_000
@@ -353,7 +356,7 @@ def diagnostics(scenes, data, sigma, runs, sigmas) -> dict:
             "oracle_planes_mean_by_sigma": floor}
 
 
-def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache, estimate_cache=None) -> dict:
+def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache, estimate_cache=None, default_cache=None) -> dict:
     """Sampson distances of the hand-labelled inliers under each method's F (see the module docstring)."""
     import cv2
     import poselib
@@ -365,7 +368,8 @@ def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache, estimate_
     if unknown:  # PoseLib ignores unknown keys silently
         raise ValueError(f"poselib ransac options: unknown key(s) {unknown}")
     methods = [m for m in F_METHODS if (m != "ours_auto" or auto_cache is not None)
-               and (m != "ours_auto_estimate" or estimate_cache is not None)]
+               and (m != "ours_auto_estimate" or estimate_cache is not None)
+               and (m != "ours_default" or default_cache is not None)]
     out = {m: {} for m in methods}
     failures = {m: [] for m in methods}
     for s in scenes:
@@ -394,6 +398,11 @@ def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache, estimate_
                 Fs["ours_auto_estimate"] = None if res is None else res.F
                 if res is None:
                     failures["ours_auto_estimate"].append(f"{s} run {r}: estimate(x1, x2, None, sigma='estimate') failed")
+            if default_cache is not None:
+                res = default_cache.get(s, x1, x2, r)
+                Fs["ours_default"] = None if res is None else res.F
+                if res is None:
+                    failures["ours_default"].append(f"{s} run {r}: estimate(x1, x2, None) failed")
             F_cv, _ = cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, thr, CONFIDENCE, F_ITERATIONS)
             Fs["opencv_magsac"] = F_cv[:3] if F_cv is not None and F_cv.shape[0] >= 3 else None
             F_pl, _ = poselib.estimate_fundamental(x1, x2, {**pl_opts, "seed": r}, {})
@@ -462,7 +471,8 @@ def markdown(res: dict) -> str:
           f"**Headline: fhgraph.detect_planes, library defaults, one fixed sigma = {m['sigma']:g} px for all scenes: "
           f"mean {100 * head['mean']:.2f} % over {len(scenes)} scenes** (std over runs of that mean "
           f"{100 * head['std_over_runs']:.2f}; median scene {100 * head['median']:.2f} %).", "",
-          "The defaults of the energy labelling (smoothness 1, 10 neighbours, label cost 40, 300 local samples) and "
+          "The defaults of the energy labelling (smoothness 1, 10 neighbours, label cost 40, 150 local samples of which "
+          "at most 30 become labels) and "
           "the DLT refits were chosen after single runs of a small grid of settings on these same scenes, so the "
           "headline is somewhat optimistic; the option rows below show how much each setting moves the mean.", ""]
     auto = res["auto_estimate"]
@@ -475,6 +485,11 @@ def markdown(res: dict) -> str:
     else:
         note = f"not available in this install ({auto['reason']}), so not benchmarked."
     L += [f"`fhgraph.estimate(x1, x2, None, sigma={m['sigma']:g})`: {note}", ""]
+    dflt = det.get("estimate(None), defaults (sigma=auto)")
+    if dflt is not None:
+        L += [f"**`fhgraph.estimate(x1, x2, None)` at the library's defaults (sigma='auto', issue 15): mean "
+              f"{100 * dflt['mean']:.2f} % over {len(scenes)} scenes** (std over runs of that mean "
+              f"{100 * dflt['std_over_runs']:.2f}; median scene {100 * dflt['median']:.2f} %; target 4 %).", ""]
     extra = [k for k in det if re.fullmatch(r"sigma=[0-9.]+", k) and k != f"sigma={m['sigma']:g}"]
     if f"sigma={m['sigma']:g}, refit=compatible" in det:
         extra.append(f"sigma={m['sigma']:g}, refit=compatible")
@@ -660,6 +675,11 @@ def main(argv=None) -> dict:
                 s: float(np.mean([estimate_cache.get(s, *data[s][:2], r).sigma for r in range(args.runs)
                                   if estimate_cache.get(s, *data[s][:2], r) is not None] or [float("nan")]))
                 for s in scenes}
+        default_cache = _AutoCache("auto") if "planes" in _estimate_params() else None
+        if default_cache is not None:
+            print("fhgraph.estimate(x1, x2, None) at the defaults (sigma='auto') ...", flush=True)
+            det["estimate(None), defaults (sigma=auto)"] = run_config(
+                scenes, data, args.runs, lambda s, x1, x2, r: default_cache.labels(s, x1, x2, r))
         fields = {f.name for f in dataclasses.fields(PlaneDetectionOptions)}
         if not args.quick and "assignment" in fields and "detection" in _estimate_params():
             print("fhgraph.estimate(x1, x2, None, detection={'assignment': 'gric'}) ...", flush=True)
@@ -670,7 +690,7 @@ def main(argv=None) -> dict:
         res["diagnostics"] = diagnostics(scenes, data, sig, args.runs, sigmas)
     print("F accuracy ...", flush=True)
     res["f_accuracy"] = f_accuracy(scenes, data, sig, args.runs, labels_store, cache if ok else None,
-                                   estimate_cache if ok else None)
+                                   estimate_cache if ok else None, default_cache if ok else None)
     res["auto_estimate"]["failures"] = cache.errors
     res["meta"]["wall_s"] = time.perf_counter() - t_all
     out_dir.mkdir(parents=True, exist_ok=True)
