@@ -5,29 +5,43 @@ With ``labels=None`` it composes the robust front end (:mod:`fhgraph.detection`:
 detection; :mod:`fhgraph.verify`: label verification) with the refinement, and re-assigns the matches by model selection;
 the detection never calls back into the refinement.
 
-Automatic estimation from raw matches, step by step:
+Automatic estimation from raw matches, step by step (labels: k >= 0 plane k, -1 a correct match on
+no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
 
-1. A robust F: OpenCV's USAC (``PlaneDetectionOptions.F_method``) at the threshold
-   sqrt(sigma^2 chi2_1(level)) px, refined by Sampson LM on its inliers.
-2. Outliers: matches whose Sampson error (14) exceeds sigma^2 chi2_1(level) under F.
-3. Planes among the inliers: :func:`fhgraph.detect_planes` (3-point homographies compatible with
-   F, sequential, a-contrario test, then the energy labelling), then :func:`fhgraph.verify_labels`.
-4. Joint refinement on the inliers (with the caller's robust loss, if any).
+0. The noise level: with ``sigma="auto"`` (the default) or ``"estimate"``, sigma is measured from the
+   matches (:func:`fhgraph.detection.robust_sigma`). With "auto", planes and outliers are then sought
+   at sigma_P = max(sigma, ``AUTO_PLANE_SIGMA``) (1 px: real planes have relief, real keypoints
+   heavier tails than a Gaussian); otherwise at sigma_P = sigma.
+1. A robust F: OpenCV's USAC (``PlaneDetectionOptions.F_method``, on a stratified subsample of at
+   most ``F_max_matches``) at the threshold sqrt(sigma_P^2 chi2_1(level)) px, refined by Sampson LM on
+   its inliers.
+2. Outliers (-2): matches whose Sampson error (14) exceeds sigma_P^2 chi2_1(level) under F. With
+   ``planes=False`` F alone is then refined on the matches within sigma^2 chi2_1(level): done.
+3. Planes among the inliers of a stratified subsample of at most ``max_matches`` matches:
+   :func:`fhgraph.detect_planes` (3-point homographies compatible with F, sequential, a-contrario
+   test, then the energy labelling, whose cost per plane is multiplied by max(1, n /
+   ``AUTO_COST_MATCHES``) for n matches searched), then :func:`fhgraph.verify_labels`; with more
+   matches than that, the subsample's planes (refined on it) label every match by the chi2 rule.
+4. Joint refinement on the inliers (with the caller's robust loss, if any), warm-started.
 5. Re-assignment by model selection, for every match: it is an outlier if its epipolar error
    fails the chi-square test above. Otherwise (``PlaneDetectionOptions.assignment``): "energy", the
-   default - the labelling energy of the detection (Sampson errors of the refined homographies,
-   smoothness between neighbouring matches, a cost per plane); "chi2" - it goes to the plane k
-   whose test S_H,k <= sigma^2 chi2_2(level) passes (the one with the smallest S_H,k if several),
-   else to no plane; "gric" - to the plane or to "no plane" with the smallest GRIC score (Torr
-   1998): S_H,k / sigma^2 + 2 ln 4 for a plane (a 2-dimensional model manifold in the 4-dimensional
-   space of a match; only planes passing the test), S_F / sigma^2 + 3 ln 4 for no plane
-   (3-dimensional). The total score, with these per-match scores and a fixed cost chi2_1(level) +
-   3 ln 4 per outlier (the score of the worst acceptable match on no plane), decides when to stop
-   (also for "energy", whose labels it scores by the chi2 rule's total). Planes left with fewer than
-   ``AUTO_MIN_POINTS`` matches are dissolved. Steps 4-5 repeat while the labels change and the total
-   score drops (``reassignment_rounds``, 5).
+   default (and "chi2" above ``max_matches`` matches) - the labelling energy of the detection
+   (Sampson errors of the refined homographies, smoothness between neighbouring matches, a cost per
+   plane); "chi2" - it goes to the plane k whose test S_H,k <= sigma_k^2 chi2_2(level) passes (the one
+   with the smallest S_H,k if several), else to no plane; "gric" - to the plane or to "no plane" with
+   the smallest GRIC score (Torr 1998): S_H,k / sigma_k^2 + 2 ln 4 for a plane (a 2-dimensional model
+   manifold in the 4-dimensional space of a match; only planes passing the test), S_F / sigma^2 +
+   3 ln 4 for no plane (3-dimensional). sigma_k is sigma, or with "auto" each plane's own tolerance
+   sqrt(sigma^2 + tau_k^2), tau_k its relief (:func:`fhgraph.detection.plane_tolerances`). The total
+   score, with these per-match scores and a fixed cost chi2_1(level) + 3 ln 4 per outlier, decides
+   when to stop (also for "energy", whose labels it scores by the chi2 rule's total). Planes with
+   fewer than max(``AUTO_MIN_POINTS``, N / ``AUTO_SUPPORT_DIVISOR``) matches are dissolved (8 up to
+   N = 4000, 200 at 10^5). Steps 4-5 repeat while the labels change and the total score drops
+   (``reassignment_rounds``, 5).
+6. With "auto", F and the H_k are refined once more on the inliers within sigma^2 chi2_1(level) of
+   the measured noise (planes left with fewer than 8 such matches keep all theirs).
 
-The probability level is ``AUTO_LEVEL`` (0.99) and the smallest plane ``AUTO_MIN_POINTS`` (8).
+The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """
 
 from __future__ import annotations
@@ -87,28 +101,29 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
     Args:
         x1, x2: (N, 2) pixel coordinates in views 1 and 2 (OpenCV's (N, 1, 2) and float32 accepted);
             row i of one matches row i of the other.
-        labels: (N,) integers: -1 = the point lies on no known plane, k >= 0 = on plane k (ids need
-            not be contiguous). ``None``: find outliers and planes from the matches (robust F,
-            :func:`fhgraph.detect_planes`, joint refinement, re-assignment by model selection; see
-            :mod:`fhgraph.api` for the steps and thresholds); the result's ``labels`` are then -1 for
-            points on no plane and for outliers, and ``inliers`` is False for outliers.
+        labels: (N,) integers: k >= 0 = on plane k (ids need not be contiguous), -1 = a correct match on no
+            known plane (epipolar term), -2 = an outlier (a wrong match: excluded from the estimate; the
+            result then has ``inliers`` False there and residuals for every match). ``None``: find
+            outliers and planes from the matches (robust F, :func:`fhgraph.detect_planes`, joint
+            refinement, re-assignment by model selection; see :mod:`fhgraph.api` for the steps and
+            thresholds); the result's ``labels`` are then -2 for outliers, -1 for matches on no plane,
+            and can be passed back in. When labelled matches have residuals far beyond the chi-square
+            bound at sigma, :class:`GrossOutlierWarning` is emitted.
         method: "joint" (the paper's SIMU: cost (16) over e2, R, v_k), "separate" (its LM: F by
             Sampson LM on all points, each H_k by Sampson LM on its own points) or "linear" (its
             NORM: normalized 8-point F with rank 2 enforced, normalized DLT for each H_k).
-        sigma: noise standard deviation in pixels (isotropic, per coordinate, both images), or
-            "estimate": the a posteriori sigma^2 = final_cost / dof with dof = N_off + 2 sum_k N_k -
-            (7 + 3n) (joint); for "separate" each model gets its own, cost / (N - 7) for F (on all
-            points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then the joint or F value.
-            With labels=None, "estimate" measures the noise level before any threshold is set: the
-            robust scale of the Sampson distances to a robust F (:func:`fhgraph.detection.robust_sigma`),
-            used for the detection and the estimate, and reported as ``result.sigma``. Detection
-            thresholds scale with sigma: a sigma well above the corners' noise merges planes and
-            bends F (Corridor, 55 pairs, mean Zhang distance to the calibrated F: 8.12 px at sigma 1,
-            5.84 at 0.5, 5.09 with "estimate", 5.04 for F alone), while real planes that are not
-            flat at that noise level (facades) split (AdelaideRMF-H: 21.0% of the hand labels
-            missed with "estimate", 5.3% at sigma 1; its F is closer to the hand inliers: median
-            Sampson distance 0.228 against 0.277 px). For the best F use "estimate"; to segment
-            planes, a sigma that matches how flat they are.
+        sigma: noise standard deviation in pixels (isotropic, per coordinate, both images);
+            "auto" (the default): 1.0 px with labels given; with labels=None measured from the matches,
+            planes and outliers sought at max(sigma, 1 px), each plane re-assigned at its own tolerance
+            sigma^2 + tau_k^2, F refined on the matches within the measured noise (AdelaideRMF-H: 5.5%
+            misclassified against 5.3% at sigma 1 and 20.9% with "estimate"; median Sampson distance of
+            the hand inliers 0.257 px against 0.277, 0.226 and MAGSAC's 0.273;
+            ``benchmarks/results/raw.md``); or "estimate": the a posteriori sigma^2 = final_cost / dof
+            with dof = N_off + 2 sum_k N_k - (7 + 3n) (joint); for "separate" each model gets its own,
+            cost / (N - 7) for F (on all points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then
+            the joint or F value. With labels=None, "estimate" measures the noise level before any
+            threshold is set (:func:`fhgraph.detection.robust_sigma`) and uses it for everything:
+            the best F, but real planes that are not flat at that noise level split.
         parameterization: "reduced" (eqs. 7, 9: 9 + 3n parameters) or "full" (eqs. 3, 4: 12 + 3n);
             only used by method="joint".
         initial: optional warm start: {"F": (3, 3), "H": {plane id: (3, 3)}} (either part may be
@@ -122,6 +137,8 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
             ``AUTO_MIN_POINTS``).
         rng: with labels=None, the random generator of the plane detection (numpy Generator, int
             seed, or None for seed 0, so that the default call is reproducible).
+        planes: False: F alone. With labels=None a robust F (wrong matches found, label -2, and
+            excluded; no plane search); with labels, every label >= 0 is treated as -1 (-2 stays out).
 
     Returns:
         :class:`TwoViewResult`.

@@ -13,7 +13,7 @@ from ..geometry import normalize_matrix, sampson_F
 from .options import PlaneDetectionOptions
 from .subsample import stratified_subsample
 
-__all__ = ["ADAPTIVE_INLIER_RATIO", "robust_F"]
+__all__ = ["ADAPTIVE_INLIER_RATIO", "refit_F", "robust_F"]
 
 #: F_method="adaptive": below this inlier ratio of the first (USAC_ACCURATE) F, MAGSAC++ is tried too
 ADAPTIVE_INLIER_RATIO = 0.35
@@ -58,7 +58,7 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
             continue
         if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
             continue
-        F = _refined(normalize_matrix(F), x1, x2, t_F, opts, refine_F)
+        F = refit_F(normalize_matrix(F), x1, x2, t_F, opts, refine_F)
         if F is None:
             continue
         cost = float(np.minimum(sampson_F(F, x1, x2), t_F).sum())  # MSAC score on all matches
@@ -67,8 +67,9 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
     return best
 
 
-def _refined(F, x1, x2, t_F, opts, refine_F):
-    """F after the refinement rounds of :func:`robust_F` on its inliers, or None (fewer than 8)."""
+def refit_F(F, x1, x2, t_F, opts, refine_F):
+    """F (3, 3) after the refinement rounds of :func:`robust_F` on its inliers at the bound t_F
+    (pixels^2), from a given F, or None (fewer than 8 inliers)."""
     inl = sampson_F(F, x1, x2) < t_F
     for _ in range(opts.F_refinement_rounds if refine_F is not None else 0):
         if inl.sum() < 8:

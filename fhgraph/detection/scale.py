@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -50,6 +51,8 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) 
         sigma in pixels. Raises :class:`fhgraph.DegenerateError` when no robust F is found.
     """
     opts = as_options(detection, PlaneDetectionOptions)
+    if opts.F_method == "adaptive":  # the scale of the inliers needs no second opinion on F
+        opts = replace(opts, F_method="accurate")
     if len(x1) < 8:
         raise DegenerateError(f"x1, x2: {len(x1)} matches; sigma='estimate' needs at least 8 to find F robustly "
                               "(pass sigma in pixels and label the planes yourself, or use "
