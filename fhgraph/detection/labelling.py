@@ -71,8 +71,10 @@ def energy(labels, D, ei, ej, w, label_cost: float, free: int) -> float:
     """E(L) above; ``free`` is the label ("no plane") that costs no label cost."""
     data = float(D[labels, np.arange(D.shape[1])].sum())
     smooth = float(np.sum(w[labels[ei] != labels[ej]]))
-    used = np.unique(labels)
-    return data + smooth + label_cost * int(np.sum(used != free))
+    used = np.bincount(labels, minlength=max(free + 1, 1)) > 0
+    if 0 <= free < len(used):
+        used[free] = False
+    return data + smooth + label_cost * int(used.sum())
 
 
 def _move_graph(labels, alpha: int, D, ei, ej, w):
@@ -85,9 +87,7 @@ def _move_graph(labels, alpha: int, D, ei, ej, w):
     V01 = w * (lp != alpha)
     V10 = w * (lq != alpha)
     # E = const + sum_i a_i x_i + sum_(i,j) (V01 + V10 - V00) (1 - x_i) x_j, with V11 = 0
-    a = D[alpha] - D[labels, idx]
-    np.add.at(a, ei, V10 - V00)
-    np.add.at(a, ej, -V10)
+    a = D[alpha] - D[labels, idx] + np.bincount(ei, V10 - V00, n) - np.bincount(ej, V10, n)
     pair = V01 + V10 - V00
     total = float(np.abs(a).sum() + pair.sum())
     scale = min(1e4, _MAX_CAPACITY / total) if total > 0 else 1.0

@@ -25,6 +25,9 @@ __all__ = ["assignment_scores", "robust_sigma"]
 
 #: the noise levels (pixels) a robust F is first sought at by :func:`robust_sigma`, in turn
 _SIGMA_PROBES = (2.0, 8.0)
+#: most OpenCV iterations of the robust F that the noise level is measured from (AdelaideRMF-H, 1 run:
+#: 3000 and 10000 give the same mean misclassification, 5.31%, at 97 and 103 ms per scene)
+_SIGMA_ITER = 3000
 
 
 def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) -> float:
@@ -53,6 +56,7 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) 
     opts = as_options(detection, PlaneDetectionOptions)
     if opts.F_method == "adaptive":  # the scale of the inliers needs no second opinion on F
         opts = replace(opts, F_method="accurate")
+    opts = replace(opts, F_max_iterations=min(opts.F_max_iterations, _SIGMA_ITER))  # a scale, not the F
     if len(x1) < 8:
         raise DegenerateError(f"x1, x2: {len(x1)} matches; sigma='estimate' needs at least 8 to find F robustly "
                               "(pass sigma in pixels and label the planes yourself, or use "
