@@ -34,7 +34,8 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) 
     """The noise level (pixels per coordinate) of raw matches, for ``sigma="estimate"`` with
     ``labels=None``: the scale of the signed Sampson distances to a robust F.
 
-    A robust F at a generous noise level (2 px, then 8 px if too few matches agree) gives signed
+    A robust F (``USAC_ACCURATE`` alone when ``F_method`` is "adaptive", at most 3000 iterations:
+    a scale is measured, not the F) at a generous noise level (2 px, then 8 px if too few matches agree) gives signed
     Sampson distances r_i, about N(0, sigma^2) for the matches it explains. sigma is then the robust
     scale 1.4826 median |r_i| over the matches within 3 sigma, iterated from the probe level to its
     fixed point (wrong matches lie far outside and drop out); at most 20 rounds, at least 1e-3 px.
