@@ -192,6 +192,8 @@ def read_matches(path, label_column=None):
 
     CSV: UTF-8 text (a byte order mark is skipped), a header row naming x1,y1,x2,y2[,label_column].
     NPZ: a ``numpy.savez`` archive with arrays x1, x2 (N, 2) [and label_column (N,)], pixels.
+    Labels: k >= 0 plane k, -1 on no plane, -2 outlier (excluded; as the JSON of an estimate from raw
+    matches writes them, so its labels can be read back).
     """
     path = Path(path)
     if path.is_dir():

@@ -86,11 +86,12 @@ def verify_labels(x1, x2, labels, H=None, *, sigma=1.0, level=0.99) -> tuple[np.
       (or its plane was dropped).
 
     A plane left with fewer than 4 points, or whose points do not determine a homography (collinear),
-    is dropped: all its points get -1. Plane ids are kept (not renumbered); points labelled -1 stay -1.
+    is dropped: all its points get -1. Plane ids are kept (not renumbered); points labelled -1 or -2 keep
+    their label.
 
     Args:
         x1, x2: (N, 2) pixel coordinates in views 1 and 2.
-        labels: (N,) ints, -1 = on no plane, k >= 0 = on plane k.
+        labels: (N,) ints, -1 = on no plane, -2 = outlier (kept as is), k >= 0 = on plane k.
         H: optional dict plane id -> (3, 3) homography in pixels (x2 ~ H x1), used as is for its plane.
         sigma: noise standard deviation in pixels, > 0.
         level: probability, in (0, 1), that a true plane point passes.
