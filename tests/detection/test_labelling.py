@@ -103,3 +103,17 @@ def test_expansion_gain_bound_bounds_every_expansion(seed):
                    for bits in itertools.product([0, 1], repeat=9))
         bound = lab.expansion_gain_bound(current, alpha, D, ei, ej, w, beta, free)
         assert best <= bound + 1e-9
+
+
+def test_hypothesis_errors_equal_the_geometry_kernel():
+    """detection's Sampson kernel gives sampson_H_batch's values (inf where those are NaN or < 0)."""
+    from fhgraph.detection.support import hypothesis_errors
+    from fhgraph.geometry.sampson import sampson_H_batch
+
+    rng = np.random.default_rng(0)
+    x1, x2 = rng.normal(size=(300, 2)), rng.normal(size=(300, 2))
+    H = rng.normal(size=(40, 3, 3))
+    H[0, 2] = 0.0  # degenerate at every match: J J^T singular
+    ref = sampson_H_batch(H, x1, x2)
+    ref = np.where(np.isfinite(ref) & (ref >= 0), ref, np.inf)
+    np.testing.assert_allclose(hypothesis_errors(H, np.column_stack([x1, np.ones(300)]), x2), ref, rtol=1e-13)
