@@ -22,7 +22,7 @@ default sigma, and the F against OpenCV MAGSAC++ (issues 14 and 15).
    protocol) and the median Sampson distance of the hand-labelled inliers under F, for sigma = 1,
    "estimate" and "auto" (the default), with OpenCV MAGSAC++ (2.576 px bound, 0.999, 10000) for F.
 6. **F on synthetic scenes** with 30/40/50/70% wrong matches (3 planes x 50 + 50 off-plane points,
-   sigma 1, 8 seeds): median epipolar error (18) of ``estimate(None)`` (default), of
+   sigma 1, 30 seeds): median epipolar error (18) of ``estimate(None)`` (default), of
    ``estimate(None, planes=False)``, of MAGSAC++ (2.576 px) and of ``estimate`` with the true labels on
    the correct matches.
 
@@ -322,7 +322,7 @@ def main(argv=None):
     res["backends"] = None if args.quick else backends(data)
     res["default_sigma"] = default_sigma(data)
     print("sigma", res["default_sigma"], flush=True)
-    res["synthetic_F"] = synthetic_F(4 if args.quick else 8)
+    res["synthetic_F"] = synthetic_F(4 if args.quick else 30)
     print("F", res["synthetic_F"], flush=True)
     ms = [125, 250, 500, 1250, 2500, 5000] if args.quick else [125, 250, 500, 1250, 2500, 5000, 12500, 25000]
     res["scale"] = scale(ms)

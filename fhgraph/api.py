@@ -72,6 +72,7 @@ from .detection.thresholds import chi2_quantile
 from .front_end import refine_F, robust_sigma
 from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_labelled
 from .results import TwoViewResult
+from .robust import RobustLoss
 from .verify import verify_labels
 
 __all__ = ["estimate", "AUTO_LEVEL", "AUTO_MIN_POINTS", "AUTO_PLANE_SIGMA", "AUTO_SUPPORT_DIVISOR",
@@ -87,6 +88,8 @@ AUTO_SUPPORT_DIVISOR = 500
 AUTO_COST_MATCHES = 1000
 #: with sigma="auto", planes and outliers are sought at max(sigma, AUTO_PLANE_SIGMA) px (see estimate)
 AUTO_PLANE_SIGMA = 1.0
+#: planes=False without a robust loss: F refined with RobustLoss("cauchy", F_ONLY_CAUCHY * sigma)
+F_ONLY_CAUCHY = 2.0
 
 
 class GrossOutlierWarning(UserWarning):
@@ -245,6 +248,8 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         if inl.sum() < 8:
             raise DegenerateError(f"only {int(inl.sum())} matches are within the epipolar bound of sigma = "
                                   f"{sigma:.3g} px; F needs at least 8")
+        if robust is None and method != "linear":  # a wrong match near its epipolar line pulls least squares
+            robust = RobustLoss("cauchy", F_ONLY_CAUCHY * sigma)
         r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
                               initial=None if method == "linear" else {"F": F})
