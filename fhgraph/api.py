@@ -187,7 +187,8 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
                               parameterization=parameterization, initial=initial, options=opts, priors=priors,
                               robust=robust)
         r = _full_result(r, x1, x2, labels, keep)
-    _warn_gross_outliers(r, keep)
+    if robust is None:  # a robust loss is there for such matches
+        _warn_gross_outliers(r, keep)
     return r
 
 
