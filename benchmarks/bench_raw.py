@@ -11,7 +11,7 @@ default sigma, and the F against OpenCV MAGSAC++ (issues 14 and 15).
 2. **500 matches**: synthetic scenes of 500 matches (3 planes and off-plane points, 30% wrong matches
    uniform in the image), median time of ``estimate(None)`` over 8 scenes, and of ``estimate`` with
    the true labels (the labelled path) on the same correct matches.
-3. **Max-flow backends**: every AdelaideRMF-H scene with the alpha-expansion moves cut by PyMaxflow
+3. **Max-flow backends**: every AdelaideRMF-H scene and the 8 synthetic scenes of 2 with the alpha-expansion moves cut by PyMaxflow
    (Boykov-Kolmogorov, the default) and by scipy's ``maximum_flow`` (Dinic): labels and F compared
    exactly; total time of each.
 4. **Scale**: ``simulate(3, points_per_plane=m, off_plane_points=m, rng=0)`` for N = 4 m from 500 to
@@ -148,11 +148,13 @@ def five_hundred(seeds=8):
             "labelled_median_cpu_ms": 1e3 * float(np.median(lab_c)), "seeds": seeds}
 
 
-def backends(data):
+def backends(data, seeds=8):
     orig = labelling.alpha_expansion
     same, times = 0, {"bk": 0.0, "scipy": 0.0}
+    scenes = [(x1, x2) for x1, x2, _ in data.values()]
+    scenes += [contaminated(seed, 0.3, n_good=350)[1:] for seed in range(seeds)]
     try:
-        for x1, x2, _ in data.values():
+        for x1, x2 in scenes:
             res = {}
             for be in ("bk", "scipy"):
                 labelling.alpha_expansion = functools.partial(orig, backend=be)
@@ -164,8 +166,8 @@ def backends(data):
                          and np.array_equal(res["bk"].F, res["scipy"].F))
     finally:
         labelling.alpha_expansion = orig
-    return {"identical_scenes": same, "scenes": len(data),
-            "bk_ms_per_scene": 1e3 * times["bk"] / len(data), "scipy_ms_per_scene": 1e3 * times["scipy"] / len(data)}
+    return {"identical_scenes": same, "scenes": len(scenes), "synthetic": seeds,
+            "bk_ms_per_scene": 1e3 * times["bk"] / len(scenes), "scipy_ms_per_scene": 1e3 * times["scipy"] / len(scenes)}
 
 
 _CHILD = """
@@ -259,7 +261,8 @@ def markdown(res) -> str:
     if res.get("backends"):
         b = res["backends"]
         L += ["## 3. Max-flow backends of the alpha-expansion moves", "",
-              f"Identical labels and F (bit for bit) on {b['identical_scenes']} of {b['scenes']} scenes; "
+              f"Identical labels and F (bit for bit) on {b['identical_scenes']} of {b['scenes']} scenes (the 19 "
+              f"AdelaideRMF-H scenes and {b['synthetic']} synthetic ones of section 2); "
               f"`estimate(None)` per scene: PyMaxflow (BK) {b['bk_ms_per_scene']:.1f} ms, scipy maximum_flow "
               f"{b['scipy_ms_per_scene']:.1f} ms CPU.", ""]
     L += ["## 4. Scale: `simulate(3, points_per_plane=m, off_plane_points=m, rng=0)`, N = 4 m", "",
