@@ -17,6 +17,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "DegenerateError": ".errors",
     "EpipolePrior": ".priors",
+    "GrossOutlierWarning": ".api",
     "HomographyPrior": ".priors",
     "HomographyResult": ".results",
     "PlaneDetectionOptions": ".detection",

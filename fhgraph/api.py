@@ -5,33 +5,48 @@ With ``labels=None`` it composes the robust front end (:mod:`fhgraph.detection`:
 detection; :mod:`fhgraph.verify`: label verification) with the refinement, and re-assigns the matches by model selection;
 the detection never calls back into the refinement.
 
-Automatic estimation from raw matches, step by step:
+Automatic estimation from raw matches, step by step (labels: k >= 0 plane k, -1 a correct match on
+no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
 
-1. A robust F: OpenCV's USAC (``PlaneDetectionOptions.F_method``) at the threshold
-   sqrt(sigma^2 chi2_1(level)) px, refined by Sampson LM on its inliers.
-2. Outliers: matches whose Sampson error (14) exceeds sigma^2 chi2_1(level) under F.
-3. Planes among the inliers: :func:`fhgraph.detect_planes` (3-point homographies compatible with
-   F, sequential, a-contrario test, then the energy labelling), then :func:`fhgraph.verify_labels`.
-4. Joint refinement on the inliers (with the caller's robust loss, if any).
+0. The noise level: with ``sigma="auto"`` (the default) or ``"estimate"``, sigma is measured from the
+   matches (:func:`fhgraph.detection.robust_sigma`). With "auto", planes and outliers are then sought
+   at sigma_P = max(sigma, ``AUTO_PLANE_SIGMA``) (1 px: real planes have relief, real keypoints
+   heavier tails than a Gaussian); otherwise at sigma_P = sigma.
+1. A robust F: OpenCV's USAC (``PlaneDetectionOptions.F_method``, on a stratified subsample of at
+   most ``F_max_matches``) at the threshold sqrt(sigma_P^2 chi2_1(level)) px, refined by Sampson LM on
+   its inliers.
+2. Outliers (-2): matches whose Sampson error (14) exceeds sigma_P^2 chi2_1(level) under F. With
+   ``planes=False`` F alone is then refined on the matches within sigma^2 chi2_1(level): done.
+3. Planes among the inliers of a stratified subsample of at most ``max_matches`` matches:
+   :func:`fhgraph.detect_planes` (3-point homographies compatible with F, sequential, a-contrario
+   test, then the energy labelling, whose cost per plane is multiplied by max(1, n /
+   ``AUTO_COST_MATCHES``) for n matches searched), then :func:`fhgraph.verify_labels`; with more
+   matches than that, the subsample's planes (refined on it) label every match by the chi2 rule.
+4. Joint refinement on the inliers (with the caller's robust loss, if any), warm-started.
 5. Re-assignment by model selection, for every match: it is an outlier if its epipolar error
    fails the chi-square test above. Otherwise (``PlaneDetectionOptions.assignment``): "energy", the
-   default - the labelling energy of the detection (Sampson errors of the refined homographies,
-   smoothness between neighbouring matches, a cost per plane); "chi2" - it goes to the plane k
-   whose test S_H,k <= sigma^2 chi2_2(level) passes (the one with the smallest S_H,k if several),
-   else to no plane; "gric" - to the plane or to "no plane" with the smallest GRIC score (Torr
-   1998): S_H,k / sigma^2 + 2 ln 4 for a plane (a 2-dimensional model manifold in the 4-dimensional
-   space of a match; only planes passing the test), S_F / sigma^2 + 3 ln 4 for no plane
-   (3-dimensional). The total score, with these per-match scores and a fixed cost chi2_1(level) +
-   3 ln 4 per outlier (the score of the worst acceptable match on no plane), decides when to stop
-   (also for "energy", whose labels it scores by the chi2 rule's total). Planes left with fewer than
-   ``AUTO_MIN_POINTS`` matches are dissolved. Steps 4-5 repeat while the labels change and the total
-   score drops (``reassignment_rounds``, 5).
+   default (and "chi2" above ``max_matches`` matches) - the labelling energy of the detection
+   (Sampson errors of the refined homographies, smoothness between neighbouring matches, a cost per
+   plane); "chi2" - it goes to the plane k whose test S_H,k <= sigma_k^2 chi2_2(level) passes (the one
+   with the smallest S_H,k if several), else to no plane; "gric" - to the plane or to "no plane" with
+   the smallest GRIC score (Torr 1998): S_H,k / sigma_k^2 + 2 ln 4 for a plane (a 2-dimensional model
+   manifold in the 4-dimensional space of a match; only planes passing the test), S_F / sigma^2 +
+   3 ln 4 for no plane (3-dimensional). sigma_k is sigma, or with "auto" each plane's own tolerance
+   sqrt(sigma^2 + tau_k^2), tau_k its relief (:func:`fhgraph.detection.plane_tolerances`). The total
+   score, with these per-match scores and a fixed cost chi2_1(level) + 3 ln 4 per outlier, decides
+   when to stop (also for "energy", whose labels it scores by the chi2 rule's total). Planes with
+   fewer than max(``AUTO_MIN_POINTS``, N / ``AUTO_SUPPORT_DIVISOR``) matches are dissolved (8 up to
+   N = 4000, 200 at 10^5). Steps 4-5 repeat while the labels change and the total score drops
+   (``reassignment_rounds``, 5).
+6. With "auto", F and the H_k are refined once more on the inliers within sigma^2 chi2_1(level) of
+   the measured noise (planes left with fewer than 8 such matches keep all theirs).
 
-The probability level is ``AUTO_LEVEL`` (0.99) and the smallest plane ``AUTO_MIN_POINTS`` (8).
+The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -41,56 +56,77 @@ from .errors import DegenerateError
 from .geometry import sampson_F, sampson_H
 from .options import SolverOptions, as_options
 from .detection import (
+    OUTLIER,
     PlaneDetectionOptions,
     assignment_scores,
     detect_planes,
     energy_assignment,
     inlier_thresholds,
+    neighbour_graph,
+    plane_tolerances,
     robust_F,
+    stratified_subsample,
 )
+from .detection.compatible import dlt_fit
+from .detection.thresholds import chi2_quantile
 from .front_end import refine_F, robust_sigma
 from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_labelled
 from .results import TwoViewResult
+from .robust import RobustLoss
 from .verify import verify_labels
 
-__all__ = ["estimate", "AUTO_LEVEL", "AUTO_MIN_POINTS"]
+__all__ = ["estimate", "AUTO_LEVEL", "AUTO_MIN_POINTS", "AUTO_PLANE_SIGMA", "AUTO_SUPPORT_DIVISOR",
+           "GrossOutlierWarning"]
 
 #: the chi-square probability level of the tests of automatic estimation
 AUTO_LEVEL = 0.99
 #: planes of automatic estimation with fewer matches are dissolved
 AUTO_MIN_POINTS = 8
+#: ... and with fewer than N / AUTO_SUPPORT_DIVISOR of the N matches (0.2%: 8 up to N = 4000, 200 at 10^5)
+AUTO_SUPPORT_DIVISOR = 500
+#: the energy's cost per plane is label_cost * max(1, n / AUTO_COST_MATCHES) for n matches searched
+AUTO_COST_MATCHES = 1000
+#: with sigma="auto", planes and outliers are sought at max(sigma, AUTO_PLANE_SIGMA) px (see estimate)
+AUTO_PLANE_SIGMA = 1.0
+#: planes=False without a robust loss: F refined with RobustLoss("cauchy", F_ONLY_CAUCHY * sigma)
+F_ONLY_CAUCHY = 2.0
 
 
-def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced",
+class GrossOutlierWarning(UserWarning):
+    """Labelled matches whose residuals are far beyond the chi-square bound at sigma (wrong matches?)."""
+
+
+def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameterization: str = "reduced",
              initial=None, options=None, priors=None, robust=None, relief=0.0, detection=None, rng=None,
-             K=None, K1=None, K2=None) -> TwoViewResult:
+             planes: bool = True, K=None, K1=None, K2=None) -> TwoViewResult:
     """Estimate F and the homography H_k of every labelled plane from point matches.
 
     Args:
         x1, x2: (N, 2) pixel coordinates in views 1 and 2 (OpenCV's (N, 1, 2) and float32 accepted);
             row i of one matches row i of the other.
-        labels: (N,) integers: -1 = the point lies on no known plane, k >= 0 = on plane k (ids need
-            not be contiguous). ``None``: find outliers and planes from the matches (robust F,
-            :func:`fhgraph.detect_planes`, joint refinement, re-assignment by model selection; see
-            :mod:`fhgraph.api` for the steps and thresholds); the result's ``labels`` are then -1 for
-            points on no plane and for outliers, and ``inliers`` is False for outliers.
+        labels: (N,) integers: k >= 0 = on plane k (ids need not be contiguous), -1 = a correct match on no
+            known plane (epipolar term), -2 = an outlier (a wrong match: excluded from the estimate; the
+            result then has ``inliers`` False there and residuals for every match). ``None``: find
+            outliers and planes from the matches (robust F, :func:`fhgraph.detect_planes`, joint
+            refinement, re-assignment by model selection; see :mod:`fhgraph.api` for the steps and
+            thresholds); the result's ``labels`` are then -2 for outliers, -1 for matches on no plane,
+            and can be passed back in. When labelled matches have residuals far beyond the chi-square
+            bound at sigma, :class:`GrossOutlierWarning` is emitted.
         method: "joint" (the paper's SIMU: cost (16) over e2, R, v_k), "separate" (its LM: F by
             Sampson LM on all points, each H_k by Sampson LM on its own points) or "linear" (its
             NORM: normalized 8-point F with rank 2 enforced, normalized DLT for each H_k).
-        sigma: noise standard deviation in pixels (isotropic, per coordinate, both images), or
-            "estimate": the a posteriori sigma^2 = final_cost / dof with dof = N_off + 2 sum_k N_k -
-            (7 + 3n) (joint); for "separate" each model gets its own, cost / (N - 7) for F (on all
-            points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then the joint or F value.
-            With labels=None, "estimate" measures the noise level before any threshold is set: the
-            robust scale of the Sampson distances to a robust F (:func:`fhgraph.detection.robust_sigma`),
-            used for the detection and the estimate, and reported as ``result.sigma``. Detection
-            thresholds scale with sigma: a sigma well above the corners' noise merges planes and
-            bends F (Corridor, 55 pairs, mean Zhang distance to the calibrated F: 8.12 px at sigma 1,
-            5.84 at 0.5, 5.09 with "estimate", 5.04 for F alone), while real planes that are not
-            flat at that noise level (facades) split (AdelaideRMF-H: 21.0% of the hand labels
-            missed with "estimate", 5.3% at sigma 1; its F is closer to the hand inliers: median
-            Sampson distance 0.228 against 0.277 px). For the best F use "estimate"; to segment
-            planes, a sigma that matches how flat they are.
+        sigma: noise standard deviation in pixels (isotropic, per coordinate, both images);
+            "auto" (the default): 1.0 px with labels given; with labels=None measured from the matches,
+            planes and outliers sought at max(sigma, 1 px), each plane re-assigned at its own tolerance
+            sigma^2 + tau_k^2, F refined on the matches within the measured noise (AdelaideRMF-H: 5.5%
+            misclassified against 5.3% at sigma 1 and 20.9% with "estimate"; median Sampson distance of
+            the hand inliers 0.257 px against 0.277, 0.226 and MAGSAC's 0.273;
+            ``benchmarks/results/raw.md``); or "estimate": the a posteriori sigma^2 = final_cost / dof
+            with dof = N_off + 2 sum_k N_k - (7 + 3n) (joint); for "separate" each model gets its own,
+            cost / (N - 7) for F (on all points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then
+            the joint or F value. With labels=None, "estimate" measures the noise level before any
+            threshold is set (:func:`fhgraph.detection.robust_sigma`) and uses it for everything:
+            the best F, but real planes that are not flat at that noise level split.
         parameterization: "reduced" (eqs. 7, 9: 9 + 3n parameters) or "full" (eqs. 3, 4: 12 + 3n);
             only used by method="joint".
         initial: optional warm start: {"F": (3, 3), "H": {plane id: (3, 3)}} (either part may be
@@ -114,6 +150,8 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
             ``AUTO_MIN_POINTS``).
         rng: with labels=None, the random generator of the plane detection (numpy Generator, int
             seed, or None for seed 0, so that the default call is reproducible).
+        planes: False: F alone. With labels=None a robust F (wrong matches found, label -2, and
+            excluded; no plane search); with labels, every label >= 0 is treated as -1 (-2 stays out).
         K, K1, K2: calibrated cameras: (3, 3) intrinsics of view 1 (K1) and view 2 (K2), or ``K`` for
             both. The estimate is then R, t and a normal n_k per plane (one consistent model:
             F = K2^-T [t]_x R K1^-1, H_k = K2 (R + t n_k^T) K1^-1), reported as ``E``, ``R``, ``t``,
@@ -134,7 +172,14 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
     x1, x2 = chk.check_pair(x1, x2)
     method = chk.check_choice(method, "method", METHODS)
     parameterization = chk.check_choice(parameterization, "parameterization", PARAMETERIZATIONS)
-    sigma = chk.check_sigma(sigma, allow_estimate=True)
+    if isinstance(planes, (bool, np.bool_)):
+        planes = bool(planes)
+    else:
+        raise TypeError(f"planes: expected True or False, got {type(planes).__name__}")
+    if isinstance(sigma, str) and sigma == "auto":
+        sigma = "auto" if labels is None else 1.0
+    else:
+        sigma = chk.check_sigma(sigma, allow_estimate=True)
     opts: SolverOptions = as_options(options)
     if K is not None and (K1 is not None or K2 is not None):
         raise ValueError("K, K1, K2: give K (both views) or K1 and K2, not both")
@@ -147,70 +192,184 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma=1.0, parameterizati
                              "'estimate'")
         return _estimate_auto(x1, x2, method=method, sigma=sigma, parameterization=parameterization,
                               initial=initial, options=opts, priors=priors, robust=robust, relief=relief,
-                              detection=detection, rng=chk.as_rng(0 if rng is None else rng), calib=calib)
+                              detection=detection, rng=chk.as_rng(0 if rng is None else rng), planes=planes,
+                              calib=calib)
     if detection is not None:
         raise ValueError("detection: only used with labels=None (automatic plane and outlier detection)")
     if rng is not None:
         raise ValueError("rng: only used with labels=None (the plane detection is random; with labels given "
                          "the estimate is deterministic)")
-    return estimate_labelled(x1, x2, labels, method=method, sigma=sigma, parameterization=parameterization,
-                             initial=initial, options=opts, priors=priors, robust=robust, relief=relief, **calib)
+    labels = chk.check_labels(labels, len(x1))
+    if not planes:
+        labels = np.where(labels == OUTLIER, OUTLIER, -1)
+    keep = labels != OUTLIER
+    if keep.all():
+        r = estimate_labelled(x1, x2, labels, method=method, sigma=sigma, parameterization=parameterization,
+                              initial=initial, options=opts, priors=priors, robust=robust, relief=relief, **calib)
+    else:  # matches labelled as outliers take no part
+        r = estimate_labelled(x1[keep], x2[keep], labels[keep], method=method, sigma=sigma,
+                              parameterization=parameterization, initial=initial, options=opts, priors=priors,
+                              robust=robust, relief=relief, **calib)
+        r = _full_result(r, x1, x2, labels, keep)
+    if robust is None:  # a robust loss is there for such matches
+        _warn_gross_outliers(r, keep)
+    return r
+
+
+def _warn_gross_outliers(r, keep) -> None:
+    """Warn (GrossOutlierWarning) when labelled matches have residuals far beyond chi-square at sigma:
+    more than 1% of them, or at least 3, above 3 times the 99.99% bound of their term (chi2_2 for plane
+    points, chi2_1 for the rest), at the result's sigma."""
+    res, lab = r.residuals[keep], r.labels[keep]
+    if len(res) == 0 or not np.isfinite(r.sigma):
+        return
+    bound = np.where(lab >= 0, chi2_quantile(0.9999, 2), chi2_quantile(0.9999, 1))
+    gross = (res / r.sigma) ** 2 > 3.0 * bound
+    count = int(gross.sum())
+    if count >= max(3, 0.01 * len(res)):
+        warnings.warn(f"{count} of {len(res)} labelled matches have residuals beyond 3x the 99.99% chi-square "
+                      f"bound at sigma = {r.sigma:.3g} px (largest {res.max():.3g} px): gross outliers? Label them "
+                      f"{OUTLIER} (excluded), or pass labels=None to find them", GrossOutlierWarning, stacklevel=3)
+
+
+def _min_support(n: int) -> int:
+    """The smallest plane of automatic estimation among n matches: max(AUTO_MIN_POINTS, ceil(n / 500))."""
+    return max(AUTO_MIN_POINTS, -(-n // AUTO_SUPPORT_DIVISOR))
 
 
 def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options, priors, robust, relief, detection,
-                   rng, calib):
+                   rng, planes=True, calib=None):
     """labels=None: detection + refinement + re-assignment; full-length labels and inliers."""
+    calib = calib or {}
     if initial is not None:
         raise ValueError("initial: not supported with labels=None")
     if method == "linear" and robust is not None:
         raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
     opts = as_options(detection, PlaneDetectionOptions)
-    if sigma == "estimate":  # from the matches themselves, before any threshold is set
-        sigma = robust_sigma(x1, x2, detection=opts)
-    level, min_points = AUTO_LEVEL, AUTO_MIN_POINTS
-    t_F, t_H = inlier_thresholds(sigma, level)
-    rule, rounds = opts.assignment, opts.reassignment_rounds
-    if len(x1) < 8:
-        raise DegenerateError(f"x1, x2: {len(x1)} matches; automatic estimation needs at least 8 to find F "
+    n = len(x1)
+    auto = sigma == "auto"
+    if n < 8 and sigma != "estimate":
+        raise DegenerateError(f"x1, x2: {n} matches; automatic estimation needs at least 8 to find F "
                               "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
+    if sigma in ("auto", "estimate"):  # from the matches themselves, before any threshold is set
+        sigma = robust_sigma(x1, x2, detection=opts)
+    if n < 8:
+        raise DegenerateError(f"x1, x2: {n} matches; automatic estimation needs at least 8 to find F "
+                              "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
+    # "auto": planes and outliers are sought at a tolerance of at least 1 px (real planes have relief,
+    # real keypoints heavier tails than a Gaussian), F is refined on the matches within the measured noise
+    sigma_P = max(sigma, AUTO_PLANE_SIGMA) if auto else sigma
+    level, min_points = AUTO_LEVEL, _min_support(n)
+    t_F, t_H = inlier_thresholds(sigma_P, level)
+    rule, rounds = opts.assignment, opts.reassignment_rounds
+    if rule == "energy" and n > opts.max_matches:  # alpha-expansion over all N matches is not linear
+        rule = "chi2"
     F = robust_F(x1, x2, t_F, 0.999, opts, refine_F)
     if F is None:
         raise DegenerateError("no epipole can be found: robust F estimation found no consistent set of 8 or more "
                               "matches (all matches on one plane? use fhgraph.estimate_homography)")
-    labels = detect_planes(x1, x2, sigma=sigma, F=F, min_points=min_points, level=level, rng=rng, options=opts)
     inl = sampson_F(F, x1, x2) < t_F
-    sub, _ = verify_labels(x1[inl], x2[inl], labels[inl], sigma=sigma, level=level)
-    labels = np.full(len(x1), -1)
-    labels[inl] = sub
-    best, best_total = None, np.inf
+    if not planes:  # F alone, refined on the matches within the epipolar bound of the noise
+        inl &= sampson_F(F, x1, x2) < inlier_thresholds(sigma, level)[0]
+        if inl.sum() < 8:
+            raise DegenerateError(f"only {int(inl.sum())} matches are within the epipolar bound of sigma = "
+                                  f"{sigma:.3g} px; F needs at least 8")
+        if robust is None and method != "linear":  # a wrong match near its epipolar line pulls least squares
+            robust = RobustLoss("cauchy", F_ONLY_CAUCHY * sigma)
+        r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
+                              parameterization=parameterization, options=options, priors=priors, robust=robust,
+                              initial=None if method == "linear" else {"F": F}, **calib)
+        return _full_result(r, x1, x2, np.where(inl, -1, OUTLIER), inl)
+    # the plane search sees at most opts.max_matches matches (a stratified subsample); the
+    # re-assignment below labels all of them
+    sub = np.zeros(n, bool)
+    sub[stratified_subsample(x1, opts.max_matches, rng)] = True
+    # the cost of a plane grows with the number of matches searched: at a fixed cost, the chance
+    # alignments of dense points off the planes (and along their meeting lines) pay for planes of their own
+    n_sub = int(sub.sum())
+    opts = replace(opts, label_cost=opts.label_cost * max(1.0, n_sub / AUTO_COST_MATCHES))
+    found = detect_planes(x1[sub], x2[sub], sigma=sigma_P, F=F, min_points=_min_support(n_sub),
+                          level=level, rng=rng, options=opts)
+    labels = np.full(n, -1)
+    labels[sub] = found
+    use = inl & sub
+    checked, _ = verify_labels(x1[use], x2[use], labels[use], sigma=sigma_P, level=level)
+    labels = np.full(n, -1)
+    labels[use] = checked
+    graph = None
+    if rule == "energy":
+        graph = neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
+    best, best_total, H_prev = None, np.inf, {}
+    if not sub.all():  # the planes of the subsample, refined on it, label every match first
+        r = estimate_labelled(x1[use], x2[use], labels[use], method=method, sigma=sigma,
+                              parameterization=parameterization, options=options, priors=priors, robust=robust,
+                              initial=None if method == "linear" else {"F": F})
+        plane_sigma = None
+        if auto:
+            tau = plane_tolerances(r.H, x1, x2, labels, sigma)
+            plane_sigma = {k: float(np.sqrt(sigma**2 + t**2)) for k, t in tau.items()}
+        labels, use, _ = assignment_scores(r.F, r.H, x1, x2, sigma, t_F, t_H, "chi2", plane_sigma)
+        F, H_prev = r.F, dict(r.H)
     for _ in range(rounds):
         for k in np.unique(labels[labels >= 0]):
-            if np.sum(labels == k) < min_points:
+            if np.sum(labels == k) < AUTO_MIN_POINTS:
                 labels[labels == k] = -1
+        warm = None
+        if method != "linear":  # from the current F and H (no 8-point F or DLT on all the matches again)
+            warm = {"F": F, "H": {int(k): H_prev[k] if k in H_prev else dlt_fit(x1[labels == k], x2[labels == k])
+                                  for k in np.unique(labels[use & (labels >= 0)])}}
         try:
-            r = estimate_labelled(x1[inl], x2[inl], labels[inl], method=method, sigma=sigma,
+            r = estimate_labelled(x1[use], x2[use], labels[use], method=method, sigma=sigma,
                                   parameterization=parameterization, options=options, priors=priors, robust=robust,
-                                  relief=relief, **calib)
+                                  initial=warm, relief=relief, **calib)
             if r.F is None:  # calibrated, a pure rotation: no epipolar geometry to re-assign by
-                return _rotation_auto(r, x1, x2, labels, inl, calib)
+                return _rotation_auto(r, x1, x2, labels, use, calib)
         except DegenerateError:
             if best is not None:
                 break
             raise
+        plane_sigma = None
+        if auto:  # each plane's own tolerance: sigma^2 + tau_k^2, its relief measured from its matches
+            tau = plane_tolerances(r.H, x1, x2, labels, sigma)
+            plane_sigma = {k: float(np.sqrt(sigma**2 + t**2)) for k, t in tau.items()}
         new_labels, new_inl, total = assignment_scores(r.F, r.H, x1, x2, sigma, t_F, t_H,
-                                                       "chi2" if rule == "energy" else rule)
+                                                       "chi2" if rule == "energy" else rule, plane_sigma)
         if rule == "energy":
-            new_labels = energy_assignment(x1, x2, r.F, r.H, labels, sigma=sigma, level=level, options=opts, rng=rng)
+            new_labels = energy_assignment(x1, x2, r.F, r.H, labels, sigma=sigma, level=level, options=opts, rng=rng,
+                                           graph=graph, plane_sigma=plane_sigma)
+        for k in np.unique(new_labels[new_labels >= 0]):  # the minimum support of N matches
+            if np.sum(new_labels == k) < min_points:
+                new_labels[new_labels == k] = -1
         if total >= best_total:
             break
-        best, best_total, best_sets = r, total, (labels.copy(), inl.copy())
-        if np.array_equal(new_labels, labels) and np.array_equal(new_inl, inl):
+        best, best_total, best_sets = r, total, (labels.copy(), use.copy())
+        F, H_prev = r.F, dict(r.H)
+        if np.array_equal(new_labels, labels) and np.array_equal(new_inl, use):
             break
-        labels, inl = new_labels, new_inl
-    labels, inl = best_sets
-    ids = sorted(best.H)
-    residuals, _ = cost_terms(best.F, [best.H[k] for k in ids], ids, x1, x2, labels)
-    return replace(best, labels=labels, inliers=inl, residuals=residuals)
+        labels, use = new_labels, new_inl
+    labels, use = best_sets
+    if auto and sigma_P > sigma:  # F and H refined on the matches within the epipolar bound of the noise
+        t_F_m = inlier_thresholds(sigma, level)[0]
+        tight = use & (sampson_F(best.F, x1, x2) < t_F_m)
+        for k in np.unique(labels[labels >= 0]):  # a plane with too few of them keeps all its matches
+            if np.sum(tight & (labels == k)) < AUTO_MIN_POINTS:
+                tight |= use & (labels == k)
+        if tight.sum() < use.sum():
+            warm = None if method == "linear" else best
+            try:
+                best = estimate_labelled(x1[tight], x2[tight], labels[tight], method=method, sigma=sigma,
+                                         parameterization=parameterization, options=options, priors=priors,
+                                         robust=robust, initial=warm, relief=relief, **calib)
+            except DegenerateError:
+                pass
+    return _full_result(best, x1, x2, np.where(use, labels, OUTLIER), use)
+
+
+def _full_result(r, x1, x2, labels, inliers):
+    """The result r of the refinement on the inliers, with labels, inliers and residuals of all matches."""
+    ids = sorted(r.H)
+    residuals, _ = cost_terms(r.F, [r.H[k] for k in ids], ids, x1, x2, np.maximum(labels, -1))
+    return replace(r, labels=labels, inliers=inliers, residuals=residuals)
 
 
 def _rotation_auto(r, x1, x2, labels, inl, calib):

@@ -50,7 +50,8 @@ def test_a_linear_estimate_is_drawn_without_an_ellipse(corner_estimate):
     ax = Figure().add_subplot()
     plotting.plot_matches(lin, m.x1, m.x2, *sc.images, ax=ax)
     assert not [a for a in ax.get_lines() if a.get_gid() == plotting.GID_ELLIPSE]
-    assert "outlier" not in " ".join(_legend(ax))
+    # passing r.labels back keeps r's outliers (label -2) out: the legend counts them as outliers
+    assert f"outlier ({int(np.sum(r.labels == -2))})" in " ".join(_legend(ax))
 
 
 def test_plane_styles_stay_distinct_beyond_12_planes():

@@ -11,8 +11,12 @@ import numpy as np
 
 from ..geometry import normalize_matrix, sampson_F
 from .options import PlaneDetectionOptions
+from .subsample import stratified_subsample
 
-__all__ = ["robust_F"]
+__all__ = ["ADAPTIVE_INLIER_RATIO", "refit_F", "robust_F"]
+
+#: F_method="adaptive": below this inlier ratio of the first (USAC_ACCURATE) F, MAGSAC++ is tried too
+ADAPTIVE_INLIER_RATIO = 0.35
 
 
 def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions, refine_F=None):
@@ -22,9 +26,11 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
         x1, x2: (N, 2) float pixel coordinates in views 1 and 2.
         t_F: inlier bound on the Sampson error (14), pixels^2 (OpenCV gets sqrt(t_F) pixels).
         confidence: OpenCV's RANSAC confidence, in (0, 1).
-        opts: ``F_method``, ``F_max_iterations`` and ``F_refinement_rounds`` are read.
-        refine_F: callable (x1, x2) -> F (3, 3) refining F on the given matches (raising ValueError
-            when it cannot); with it, up to ``opts.F_refinement_rounds`` rounds refit F on its inliers
+        opts: ``F_method``, ``F_max_iterations``, ``F_max_matches`` (OpenCV sees at most that many
+            matches, a :func:`fhgraph.detection.subsample.stratified_subsample`; its F is then scored
+            and refined on all of them) and ``F_refinement_rounds`` are read.
+        refine_F: callable (x1, x2, F0) -> F (3, 3) refining F on the given matches from F0 (raising
+            ValueError when it cannot); with it, up to ``opts.F_refinement_rounds`` rounds refit F on its inliers
             and recount them, while the inlier set does not shrink. None: OpenCV's F is kept.
 
     Returns:
@@ -32,21 +38,44 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
     """
     import cv2
 
-    method = cv2.USAC_MAGSAC if opts.F_method == "magsac" else cv2.USAC_ACCURATE
-    try:
-        F, _ = cv2.findFundamentalMat(x1.astype(np.float64), x2.astype(np.float64), method,
-                                      float(np.sqrt(t_F)), float(confidence), int(opts.F_max_iterations))
-    except cv2.error:
-        return None
-    if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
-        return None
-    F = normalize_matrix(F)
+    methods = {"magsac": [cv2.USAC_MAGSAC], "accurate": [cv2.USAC_ACCURATE],
+               "both": [cv2.USAC_ACCURATE, cv2.USAC_MAGSAC], "adaptive": [cv2.USAC_ACCURATE, cv2.USAC_MAGSAC]
+               }[opts.F_method]
+    # OpenCV's USAC runs out of memory (bad_alloc) at about 50,000 matches and takes the process down
+    # (segfault) at about 70,000: it only ever sees a stratified subsample; all matches are scored after
+    sub = stratified_subsample(x1, opts.F_max_matches, np.random.default_rng(0))
+    best, best_cost = None, np.inf
+    for method in methods:
+        if best is not None and opts.F_method == "adaptive" \
+                and np.mean(sampson_F(best, x1, x2) < t_F) >= ADAPTIVE_INLIER_RATIO:
+            break  # enough inliers: the first estimate is trusted
+        try:
+            F, _ = cv2.findFundamentalMat(x1[sub].astype(np.float64), x2[sub].astype(np.float64), method,
+                                          float(np.sqrt(t_F)), float(confidence), int(opts.F_max_iterations))
+        except cv2.error as exc:
+            if "Insufficient memory" in str(exc) or "bad_alloc" in str(exc):
+                raise MemoryError(f"OpenCV's findFundamentalMat ran out of memory on {len(sub)} matches") from exc
+            continue
+        if F is None or F.shape != (3, 3) or not np.all(np.isfinite(F)):
+            continue
+        F = refit_F(normalize_matrix(F), x1, x2, t_F, opts, refine_F)
+        if F is None:
+            continue
+        cost = float(np.minimum(sampson_F(F, x1, x2), t_F).sum())  # MSAC score on all matches
+        if cost < best_cost:
+            best, best_cost = F, cost
+    return best
+
+
+def refit_F(F, x1, x2, t_F, opts, refine_F):
+    """F (3, 3) after the refinement rounds of :func:`robust_F` on its inliers at the bound t_F
+    (pixels^2), from a given F, or None (fewer than 8 inliers)."""
     inl = sampson_F(F, x1, x2) < t_F
     for _ in range(opts.F_refinement_rounds if refine_F is not None else 0):
         if inl.sum() < 8:
             break
         try:
-            F_new = refine_F(x1[inl], x2[inl])
+            F_new = refine_F(x1[inl], x2[inl], F)
         except ValueError:  # DegenerateError included: keep the current F
             break
         new = sampson_F(F_new, x1, x2) < t_F

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -16,6 +17,7 @@ from ..geometry import sampson_F, sampson_H
 from ..options import as_options
 from .options import PlaneDetectionOptions
 from .robust_f import robust_F
+from .subsample import stratified_subsample
 from .thresholds import inlier_thresholds
 
 __all__ = ["assignment_scores", "robust_sigma"]
@@ -23,13 +25,17 @@ __all__ = ["assignment_scores", "robust_sigma"]
 
 #: the noise levels (pixels) a robust F is first sought at by :func:`robust_sigma`, in turn
 _SIGMA_PROBES = (2.0, 8.0)
+#: most OpenCV iterations of the robust F that the noise level is measured from (AdelaideRMF-H, 1 run:
+#: 3000 and 10000 give the same mean misclassification, 5.31%, at 97 and 103 ms per scene)
+_SIGMA_ITER = 3000
 
 
 def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) -> float:
     """The noise level (pixels per coordinate) of raw matches, for ``sigma="estimate"`` with
     ``labels=None``: the scale of the signed Sampson distances to a robust F.
 
-    A robust F at a generous noise level (2 px, then 8 px if too few matches agree) gives signed
+    A robust F (``USAC_ACCURATE`` alone when ``F_method`` is "adaptive", at most 3000 iterations:
+    a scale is measured, not the F) at a generous noise level (2 px, then 8 px if too few matches agree) gives signed
     Sampson distances r_i, about N(0, sigma^2) for the matches it explains. sigma is then the robust
     scale 1.4826 median |r_i| over the matches within 3 sigma, iterated from the probe level to its
     fixed point (wrong matches lie far outside and drop out); at most 20 rounds, at least 1e-3 px.
@@ -49,6 +55,9 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) 
         sigma in pixels. Raises :class:`fhgraph.DegenerateError` when no robust F is found.
     """
     opts = as_options(detection, PlaneDetectionOptions)
+    if opts.F_method == "adaptive":  # the scale of the inliers needs no second opinion on F
+        opts = replace(opts, F_method="accurate")
+    opts = replace(opts, F_max_iterations=min(opts.F_max_iterations, _SIGMA_ITER))  # a scale, not the F
     if len(x1) < 8:
         raise DegenerateError(f"x1, x2: {len(x1)} matches; sigma='estimate' needs at least 8 to find F robustly "
                               "(pass sigma in pixels and label the planes yourself, or use "
@@ -102,8 +111,9 @@ def _planar_scale(x1, x2, F, s_F, probe, level):
     sigma_H."""
     import cv2
 
+    sub = stratified_subsample(x1, PlaneDetectionOptions().F_max_matches, np.random.default_rng(0))
     try:
-        H, _ = cv2.findHomography(x1.astype(np.float64), x2.astype(np.float64), cv2.USAC_MAGSAC,
+        H, _ = cv2.findHomography(x1[sub].astype(np.float64), x2[sub].astype(np.float64), cv2.USAC_MAGSAC,
                                   float(np.sqrt(inlier_thresholds(probe, level)[1])), maxIters=2000,
                                   confidence=0.999)
     except cv2.error:
@@ -121,7 +131,7 @@ def _planar_scale(x1, x2, F, s_F, probe, level):
 _LN4 = math.log(4.0)
 
 
-def assignment_scores(F, H: dict, x1, x2, sigma, t_F, t_H, rule="gric"):
+def assignment_scores(F, H: dict, x1, x2, sigma, t_F, t_H, rule="gric", plane_sigma=None):
     """(labels, inliers, total score) of all matches under F and the planes' H (dict id -> (3, 3)).
 
     The per-match scores of model selection (``PlaneDetectionOptions.assignment``): under rule "gric"
@@ -129,19 +139,23 @@ def assignment_scores(F, H: dict, x1, x2, sigma, t_F, t_H, rule="gric"):
     2 ln 4 for a plane whose chi-square test S_H,k <= t_H passes, S_F / sigma^2 + 3 ln 4 for no plane;
     under "chi2" to the best plane whose test passes, else to no plane. Matches failing the epipolar
     test (S_F >= t_F) are outliers (label -1, inliers False) at the fixed cost t_F / sigma^2 + 3 ln 4.
-    The total score sums them. x1, x2 (N, 2) pixels; sigma pixels; t_F, t_H pixels^2.
+    The total score sums them. x1, x2 (N, 2) pixels; sigma pixels; t_F, t_H pixels^2. ``plane_sigma``:
+    optional dict plane id -> sigma_k = sqrt(sigma^2 + tau_k^2), the tolerance of that plane: its
+    scores are S_H,k / sigma_k^2 and its test S_H,k <= t_H sigma_k^2 / sigma^2.
     """
     n = len(x1)
     sF = sampson_F(F, x1, x2) / sigma**2
     inl = sF * sigma**2 < t_F
     best = sF + 3 * _LN4
     lab = np.full(n, -1)
+    c2 = t_H / sigma**2
     for k, Hk in H.items():
-        sH = sampson_H(Hk, x1, x2) / sigma**2
+        s_k = sigma if plane_sigma is None else plane_sigma.get(k, sigma)
+        sH = sampson_H(Hk, x1, x2) / s_k**2
         if rule == "gric":
-            cand = inl & (sH * sigma**2 <= t_H) & (sH + 2 * _LN4 < best)
+            cand = inl & (sH <= c2) & (sH + 2 * _LN4 < best)
         else:  # chi2: any plane whose test passes beats "no plane"; the best such plane wins
-            cand = inl & (sH * sigma**2 <= t_H) & ((lab < 0) | (sH + 2 * _LN4 < best))
+            cand = inl & (sH <= c2) & ((lab < 0) | (sH + 2 * _LN4 < best))
         lab[cand] = k
         best = np.where(cand, sH + 2 * _LN4, best)
     out_cost = t_F / sigma**2 + 3 * _LN4
