@@ -27,6 +27,10 @@ def as_rng(rng) -> np.random.Generator:
     """numpy Generator from a Generator, an int seed or None."""
     if isinstance(rng, np.random.Generator):
         return rng
+    if isinstance(rng, (bool, np.bool_)):
+        raise TypeError(f"rng: expected a numpy.random.Generator, an int seed or None, got {type(rng).__name__}")
+    if isinstance(rng, (numbers.Integral, np.integer)) and rng < 0:
+        raise ValueError(f"rng: expected a non-negative int seed, got {int(rng)}")
     if rng is None or isinstance(rng, (numbers.Integral, np.integer)):
         return np.random.default_rng(rng)
     raise TypeError(f"rng: expected a numpy.random.Generator, an int seed or None, got {type(rng).__name__}")
@@ -144,7 +148,11 @@ def check_choice(value, name: str, choices: tuple[str, ...]) -> str:
 
 def check_matrix3(M, name: str) -> np.ndarray:
     """A finite (3, 3) float matrix that is not zero, scaled to max |entry| = 1 (for up-to-scale F, H)."""
-    if np.iscomplexobj(M):
+    try:
+        complex_values = np.iscomplexobj(M)  # a ragged list raises here already
+    except (TypeError, ValueError):
+        raise TypeError(f"{name}: expected a (3, 3) numeric matrix, got {type(M).__name__}") from None
+    if complex_values:
         raise TypeError(f"{name}: expected a real (3, 3) matrix, got complex values")
     try:
         a = np.asarray(M, dtype=float)

@@ -178,10 +178,7 @@ def test_bad_choices_list_the_choices(sc, arg, bad):
     ([[10**400] * 3] * 3, ValueError, "initial['F']: expected a finite non-zero (3, 3) matrix"),
     (1j * np.eye(3), TypeError, "initial['F']: expected a real (3, 3) matrix, got complex values"),
     ("F", TypeError, "initial['F']: expected a (3, 3) numeric matrix, got str"),
-    pytest.param([[1, 2, 3], [4, 5]], TypeError, "initial['F']: expected a (3, 3) numeric matrix, got list",
-                 marks=pytest.mark.xfail(strict=True, raises=ValueError,
-                                         reason="check_matrix3 calls np.iscomplexobj before its try: a ragged "
-                                                "list raises numpy's ValueError, which does not name the argument")),
+    ([[1, 2, 3], [4, 5]], TypeError, "initial['F']: expected a (3, 3) numeric matrix, got list"),
 ])
 def test_bad_matrices_name_the_argument(sc, bad, exc, message):
     raises(exc, message, fhgraph.estimate, sc.x1, sc.x2, sc.labels, initial={"F": bad})
@@ -229,13 +226,12 @@ def test_a_generator_is_used_not_copied():
     np.testing.assert_array_equal(a.x1, simulate(1, rng=3).x1)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="as_rng passes a negative seed to numpy.random.default_rng, whose message "
-                          "('expected non-negative integer') does not name rng")
-def test_negative_seed_names_the_argument():
+def test_negative_seed_and_bool_seed_name_the_argument():
     with pytest.raises(ValueError) as info:
         simulate(1, rng=-1)
     assert str(info.value).startswith("rng: ")
+    with pytest.raises(TypeError, match="^rng: "):
+        simulate(1, rng=True)
 
 
 # -- numpy scalars are numbers; messages show plain values --------------------------------------

@@ -36,7 +36,8 @@ def hartley_parts(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     c = np.full(n, 1.0 / n) @ x  # the mean (a product: faster than a reduction over axis 0)
     p = x - c
     d = np.hypot(p[:, 0], p[:, 1]).sum() / n
-    s = float(np.sqrt(2.0) / d) if d > 0 else 1.0
+    # points that coincide to rounding (their mean is off by an ulp) have no scale: only translate
+    s = float(np.sqrt(2.0) / d) if d > 1e-12 * max(float(np.abs(c).max()), 1.0) else 1.0
     p *= s
     return p, c, s
 
@@ -62,7 +63,7 @@ def common_scale_transforms(x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray,
     c1, c2 = w @ x1, w @ x2  # the means (products: faster than reductions over axis 0)
     p1, p2 = x1 - c1, x2 - c2
     d = 0.5 * (w @ np.hypot(p1[:, 0], p1[:, 1]) + w @ np.hypot(p2[:, 0], p2[:, 1]))
-    s = float(np.sqrt(2.0) / d) if d > 0 else 1.0
+    s = float(np.sqrt(2.0) / d) if d > 1e-12 * max(float(np.abs(c1).max()), float(np.abs(c2).max()), 1.0) else 1.0
     T1, T2 = similarity(c1, s), similarity(c2, s)
     return T1, T2, s
 

@@ -66,9 +66,6 @@ def test_hartley_normalized_points_do_not_depend_on_the_pixel_frame(a, b):
     np.testing.assert_allclose(apply(hartley_transform(z), z), y, atol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="the mean of repeated points, taken as a product with 1/n weights, is off by "
-                                       "an ulp: the mean distance is ~1e-15, not 0, so the d > 0 guard does not "
-                                       "apply and s ~ 1e15 blows the rounding error up to sqrt(2)")
 def test_hartley_of_one_repeated_point_only_translates():
     x = np.tile([[12.0, -7.0]], (6, 1))
     T = hartley_transform(x)
