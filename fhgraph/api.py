@@ -216,6 +216,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
     return r
 
 
+#: 3 x the 99.99% chi-square bounds of a match's squared Sampson distance over sigma^2, by degrees of freedom
+_GROSS = {d: 3.0 * chi2_quantile(0.9999, d) for d in (1, 2)}
+
+
 def _warn_gross_outliers(r, keep) -> None:
     """Warn (GrossOutlierWarning) when labelled matches have residuals far beyond chi-square at sigma:
     more than 1% of them, or at least 3, above 3 times the 99.99% bound of their term (chi2_2 for plane
@@ -223,9 +227,9 @@ def _warn_gross_outliers(r, keep) -> None:
     res, lab = r.residuals[keep], r.labels[keep]
     if len(res) == 0 or not np.isfinite(r.sigma):
         return
-    bound = np.where(lab >= 0, chi2_quantile(0.9999, 2), chi2_quantile(0.9999, 1))
-    gross = (res / r.sigma) ** 2 > 3.0 * bound
-    count = int(gross.sum())
+    t = res * (1.0 / r.sigma)
+    t *= t
+    count = int(np.count_nonzero(t > np.where(lab >= 0, _GROSS[2], _GROSS[1])))
     if count >= max(3, 0.01 * len(res)):
         warnings.warn(f"{count} of {len(res)} labelled matches have residuals beyond 3x the 99.99% chi-square "
                       f"bound at sigma = {r.sigma:.3g} px (largest {res.max():.3g} px): gross outliers? Label them "
