@@ -460,10 +460,9 @@ def build_parser() -> argparse.ArgumentParser:
     im = sub.add_parser("images", help="match two photos, then estimate F, the planes and the outliers")
     im.add_argument("image1", help="the first photo (any format OpenCV reads)")
     im.add_argument("image2", help="the second photo")
-    im.add_argument("--sigma", type=lambda t: "auto" if t == "auto" else _sigma_arg(t), default="auto",
-                    help="noise of the matches, px, 'auto' (the default, as fhgraph.estimate: the noise measured "
-                         "from the matches, planes sought at a tolerance of at least 1 px) or 'estimate' (the "
-                         "measured noise for everything: the best F, but planes that are not flat at it split)")
+    im.add_argument("--sigma", type=_sigma_arg, default="estimate",
+                    help="noise of the matches, px, or 'estimate' (the default: measured from the matches; the "
+                         "best F, while a larger sigma merges planes that are not flat at the matches' noise)")
     im.add_argument("--detector", choices=["sift", "orb"], default="sift", help="features (default sift)")
     im.add_argument("--ratio", type=_ratio_arg, default=0.8, help="Lowe's ratio test bound, in (0, 1] (default 0.8)")
     im.add_argument("--max-features", type=_int_at_least(2, "an integer >= 2"), default=8000,
