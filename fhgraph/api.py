@@ -210,7 +210,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
         r = estimate_labelled(x1[keep], x2[keep], labels[keep], method=method, sigma=sigma,
                               parameterization=parameterization, initial=initial, options=opts, priors=priors,
                               robust=robust, relief=relief, **calib)
-        r = _full_result(r, x1, x2, labels, keep)
+        r = _rotation_auto(r, x1, x2, labels, keep, calib) if r.F is None else _full_result(r, x1, x2, labels, keep)
     if robust is None:  # a robust loss is there for such matches
         _warn_gross_outliers(r, keep)
     return r
@@ -249,17 +249,14 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         raise ValueError("initial: not supported with labels=None")
     if method == "linear" and robust is not None:
         raise ValueError("robust: the linear method takes no robust loss; use method='joint' or 'separate'")
-    opts = as_options(detection, PlaneDetectionOptions)
+    opts = as_options(detection, PlaneDetectionOptions, "detection")
     n = len(x1)
     auto = sigma == "auto"
     if n < 8 and sigma != "estimate":
         raise DegenerateError(f"x1, x2: {n} matches; automatic estimation needs at least 8 to find F "
                               "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
     if sigma in ("auto", "estimate"):  # from the matches themselves, before any threshold is set
-        sigma = robust_sigma(x1, x2, detection=opts)
-    if n < 8:
-        raise DegenerateError(f"x1, x2: {n} matches; automatic estimation needs at least 8 to find F "
-                              "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
+        sigma = robust_sigma(x1, x2, detection=opts)  # which refuses fewer than 8 matches itself
     # "auto": planes and outliers are sought at a tolerance of at least 1 px (real planes have relief,
     # real keypoints heavier tails than a Gaussian), F is refined on the matches within the measured noise
     sigma_P = max(sigma, AUTO_PLANE_SIGMA) if auto else sigma
@@ -307,7 +304,9 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     if not sub.all():  # the planes of the subsample, refined on it, label every match first
         r = estimate_labelled(x1[use], x2[use], labels[use], method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
-                              initial=None if method == "linear" else {"F": F})
+                              initial=None if method == "linear" else {"F": F}, relief=relief, **calib)
+        if r.F is None:  # calibrated, a pure rotation: no epipolar geometry to re-assign by
+            return _rotation_auto(r, x1, x2, labels, use, calib)
         plane_sigma = None
         if auto:
             tau = plane_tolerances(r.H, x1, x2, labels, sigma)
@@ -377,9 +376,10 @@ def _full_result(r, x1, x2, labels, inliers):
 
 
 def _rotation_auto(r, x1, x2, labels, inl, calib):
-    """A rotation-only result (no F) on the inliers of the robust F, as full-length labels and inliers;
-    every residual is the Sampson distance (15) to the infinite homography K2 R K1^-1."""
-    full = np.full(len(x1), -1)
+    """A rotation-only result (no F) on the inliers ``inl``, as full-length labels (the others -2,
+    outliers) and inliers; every residual is the Sampson distance (15) to the infinite homography
+    K2 R K1^-1."""
+    full = np.full(len(x1), OUTLIER)
     full[inl] = labels[inl]
     K1, K2 = (np.asarray(calib[k], dtype=float) for k in ("K1", "K2"))
     res = np.sqrt(sampson_H(K2 @ r.R @ np.linalg.inv(K1), x1, x2))

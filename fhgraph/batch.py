@@ -66,7 +66,7 @@ def _auto_chunksize(total: int) -> int:
     return max(1, min(16, total // 64))
 
 
-def estimate_many(jobs, *, method: str = "joint", sigma=1.0, parameterization: str = "reduced", options=None,
+def estimate_many(jobs, *, method: str = "joint", sigma="auto", parameterization: str = "reduced", options=None,
                   executor=None, progress: bool = True, chunksize=None, errors: str = "raise") -> list:
     """Estimate many independent pairs; results in the order of ``jobs``.
 

@@ -13,8 +13,10 @@ immutable problems (:class:`fhgraph.graph.problem.PairProblem`):
 4. result: F, H_k, e2, costs and residuals in pixels, and the :class:`fhgraph.uncertainty.Solution`
    that answers covariance queries.
 
-The model of an estimate is a class of :mod:`fhgraph.graph.models` (``model_class``); nothing here
-switches on which one it is beyond the attributes the class declares.
+The model of an uncalibrated estimate is a class of :mod:`fhgraph.graph.models` (``model_class``),
+and the pipeline uses only the attributes and methods the class declares; the calibrated estimate
+(:func:`estimate_calibrated`) has its own orchestration (candidate poses, the rotation-only test,
+the planar ambiguity) around the same steps.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ __all__ = ["METHODS", "PARAMETERIZATIONS", "estimate_labelled", "estimate_calibr
 METHODS = ("joint", "separate", "linear")
 PARAMETERIZATIONS = ("reduced", "full")
 
-#: relief="estimate": the F(n, n) test level at which a plane is called not flat (a flat plane keeps
+#: relief="estimate": the F(n - 3, n) test level at which a plane is called not flat (a flat plane keeps
 #: tau_k = 0 with this probability), and the most rounds of re-estimating tau_k and solving again
 RELIEF_LEVEL = 0.99
 _RELIEF_ROUNDS = 4

@@ -87,8 +87,9 @@ class TwoViewResult(_ResultBase):
         F: (3, 3), x2^T F x1 = 0 in pixels, unit Frobenius norm, entry of largest magnitude positive.
         H: dict plane id -> (3, 3), x2 ~ H x1 in pixels, normalized like F.
         e2: (3,) epipole in view 2, homogeneous unit vector (F^T e2 = 0), largest entry positive.
-        labels: (N,) plane id per point, -1 = on no plane.
-        inliers: (N,) bool, all True when labels were given.
+        labels: (N,) plane id per point, -1 = a match on no plane, -2 = an outlier (a wrong match,
+            left out of the estimate; passing these labels back in keeps it out).
+        inliers: (N,) bool, False exactly where labels are -2.
         residuals: (N,) pixels: the Sampson distance of the term each point contributes to (16),
             sqrt of (14) for points on no plane and of (15) for points on a plane.
         status: :class:`Status`.
@@ -137,7 +138,6 @@ class TwoViewResult(_ResultBase):
     n: dict | None = None
     alternatives: list | None = None
     _state: object = field(default=None, repr=False, compare=False)
-    _pose_state: object = field(default=None, repr=False, compare=False)
 
     # -- uncertainty (first order, from gtsam.Marginals; see fhgraph.uncertainty) -----------------
     def covariance_pose(self) -> np.ndarray:
@@ -146,10 +146,7 @@ class TwoViewResult(_ResultBase):
         (``gtsam.Unit3(self.t).basis()``, radians); (3, 3) of w alone for ``Status.ROTATION_ONLY``."""
         if self.R is None:
             raise ValueError("covariance_pose: not a calibrated estimate; pass K1, K2 (or K) to fhgraph.estimate")
-        state = self._pose_state if self._pose_state is not None else self._state
-        if state is None:
-            return self._solution().covariance_pose()
-        return state.covariance_pose()
+        return self._solution().covariance_pose()
 
     def covariance_normal(self, k) -> np.ndarray:
         """(3, 3) covariance of ``self.n[k]`` (baseline units^-1 squared) of a calibrated joint estimate."""
@@ -191,7 +188,7 @@ class TwoViewResult(_ResultBase):
         return two_view_summary(self, covariance=covariance)
 
     def __repr__(self) -> str:
-        return self.summary()
+        return self.summary(covariance=False)  # a repr builds no gtsam.Marginals
 
     def to_dict(self) -> dict:
         """JSON-ready dict: matrices as nested lists, plane ids as strings."""

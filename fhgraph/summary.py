@@ -74,6 +74,9 @@ def two_view_summary(result, covariance: bool = True) -> str:
     else:
         lines.append(f"  status {result.status} after {result.iterations} iterations; cost (16) "
                      f"{result.initial_cost:.4g} -> {result.final_cost:.4g} px^2")
+    if result.F is None:  # a calibrated pure rotation: no epipolar geometry
+        lines.append(f"  F and e2: none ({result.status}: the matches show no translation)")
+        return "\n".join(lines)
     lines += ["  " + s for s in _matrix_lines("F ", result.F)]
     e_line = f"  e2 {epipole_text(result.e2)}"
     if covariance:

@@ -115,7 +115,13 @@ class Solution:
         out_H = [place(*model.H_lin(values, k, True), model.H_keys(k)) for k in range(len(self.problem.plane_ids))]
         return out_F, out_H
 
+    def _require_F(self, query: str):
+        if not self.problem.model.has_F:
+            raise ValueError(f"{query}: this estimate has no F (a pure rotation, Status.ROTATION_ONLY, or a "
+                             "homography alone), so it has no F or epipole covariance")
+
     def _pixel_F_jac(self):
+        self._require_F("covariance_F")
         fr = self.problem.frame
         (Fn, dFn), _ = self._model_jacobians()
         K = np.kron(fr.T2.T, fr.T1.T)  # vec(T2^T F T1) = kron(T2^T, T1^T) vec(F)
@@ -166,6 +172,7 @@ class Solution:
 
     def covariance_e2(self, homogeneous: bool = False, gauge_direction=None) -> np.ndarray:
         """(2, 2) covariance of the epipole in view 2 (see :func:`covariance_e2`)."""
+        self._require_F("covariance_e2")
         iT2 = np.linalg.inv(self.problem.frame.T2)
         model = self.problem.model
         if hasattr(model, "epipole_lin"):  # the epipole is a function of the variables (calibrated: K2 t)

@@ -28,7 +28,7 @@ def test_summary_counts_match_the_result(auto):
     r = auto
     text = r.summary()
     lines = text.splitlines()
-    assert 8 <= len(lines) <= 14 and repr(r) == text and "array(" not in text
+    assert 8 <= len(lines) <= 14 and repr(r) == r.summary(covariance=False) and "array(" not in text
     n_in = int(r.inliers.sum())
     on = int(np.sum(r.inliers & (r.labels >= 0)))
     assert f"{len(r.labels)} matches" in lines[0]

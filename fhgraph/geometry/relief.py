@@ -126,10 +126,11 @@ def relief_whitening(u: np.ndarray, ratio2: float) -> np.ndarray:
 class ReliefEstimate:
     """The outcome of :func:`estimate_relief` for one plane (units of the residuals given).
 
-    tau2: the relief variance (0 when not significant); s2: the plane's noise variance (mean of the
-    squared across components of the kept points); ratio2 = tau2 / s2; statistic: sum b^2 / sum a^2;
-    threshold: the F(n, n) quantile it was compared with; kept: how many points entered (after the
-    gross-error trim)."""
+    tau2: the relief variance (0 when not significant); s2: the plane's noise variance (sum of the
+    squared across components of the kept points over n); ratio2 = tau2 / s2; statistic:
+    (sum b^2 / (n - fitted)) / (sum a^2 / n); threshold: the F(n - fitted, n) quantile it was compared
+    with; kept: n, the points that entered (after the gross-error trim); sum_b2, sum_a2, dof_b: the
+    trimmed, truncation-corrected sums and n - fitted (for pooling across planes)."""
 
     __slots__ = ("tau2", "s2", "statistic", "threshold", "kept", "sum_b2", "sum_a2", "dof_b")
 
