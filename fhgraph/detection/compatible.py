@@ -14,9 +14,9 @@ import numpy as np
 
 from .. import _checks as chk
 from ..errors import DegenerateError
-from ..geometry.normalization import hartley_parts, similarity
 from ..geometry import (
     common_scale_transforms,
+    dlt_homography,
     homography_residuals,
     left_null_vector,
     normalize_matrix,
@@ -147,30 +147,12 @@ def dlt4_batch(X1: np.ndarray, X2: np.ndarray):
 
 
 def dlt_fit(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-    """The normalized DLT H (3, 3) of n >= 4 matches x1, x2 (n, 2), unit norm (H&Z Algorithm 4.2).
-
-    :func:`fhgraph.geometry.dlt_homography` with the null vector taken as the eigenvector of least
-    eigenvalue of the 9 x 9 normal matrix M^T M (Hartley-normalized, so its condition stays far from
-    double precision's limit) instead of an SVD or QR of the 2n x 9 M: the refits of plane detection
-    run hundreds of times, and a multi-threaded BLAS QR of a tall M was measured at 7 ms where this
-    takes 0.05 ms."""
-    p1, c1, s1 = hartley_parts(x1)
-    p2, c2, s2 = hartley_parts(x2)
-    n = len(p1)
-    M = np.zeros((2, n, 3, 3))
-    M[0, :, 1, :2] = -p1
-    M[0, :, 1, 2] = -1.0
-    M[0, :, 2, :2] = p2[:, 1:2] * p1
-    M[0, :, 2, 2] = p2[:, 1]
-    M[1, :, 0, :2] = p1
-    M[1, :, 0, 2] = 1.0
-    M[1, :, 2, :2] = -p2[:, 0:1] * p1
-    M[1, :, 2, 2] = -p2[:, 0]
-    M = M.reshape(2 * n, 9)
-    _, V = np.linalg.eigh(M.T @ M)
-    H = V[:, 0].reshape(3, 3)
-    iT2 = np.array([[1.0 / s2, 0.0, c2[0]], [0.0, 1.0 / s2, c2[1]], [0.0, 0.0, 1.0]])
-    return normalize_matrix(iT2 @ H @ similarity(c1, s1))
+    """The normalized DLT H (3, 3) of n >= 4 matches x1, x2 (n, 2), unit norm (H&Z Algorithm 4.2):
+    :func:`fhgraph.geometry.dlt_homography` with its null vector from the 9 x 9 normal matrix
+    (``gram=True``; Hartley-normalized, so its condition stays far from double precision's limit):
+    the refits of plane detection run hundreds of times, and a multi-threaded BLAS QR of a tall M
+    was measured at 7 ms where this takes 0.05 ms."""
+    return dlt_homography(x1, x2, gram=True)
 
 
 def fit_plane(X1, x2, A, e2, refit):
