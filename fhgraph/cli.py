@@ -247,34 +247,33 @@ def read_matches(path, label_column=None):
     return a[:, 0:2], a[:, 2:4], (a[:, 4] if label_column else None)
 
 
+def _float_or_nan(text: str) -> float:
+    """The number in ``text``, NaN when it is none (the argument checks below then reject it)."""
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
 def _sigma_arg(text: str):
     """--sigma: a positive number of pixels or 'estimate'."""
     if text == "estimate":
         return text
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
+    value = _float_or_nan(text)
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number of pixels or 'estimate', got {text!r}")
     return value
 
 
 def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
+    value = _float_or_nan(text)
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
     return value
 
 
 def _ratio_arg(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
+    value = _float_or_nan(text)
     if not 0.0 < value <= 1.0:
         raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
     return value
