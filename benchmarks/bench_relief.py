@@ -12,7 +12,8 @@
    (at tau = 0: the flat planes called flat).
 2. **Covariance under relief.** For ``--mc-scenes`` scenes of 2 planes with relief tau = sigma and 2 sigma,
    ``--draws`` draws of fresh relief and noise around one fixed geometry
-   (:func:`fhgraph.simulate.displace_relief`, then noise); RELIEF's predicted covariances against
+   (:func:`fhgraph.simulate.displace_relief`, then noise), also with the true relief given instead of
+   estimated (``relief=2.0``); RELIEF's predicted covariances against
    the empirical spread around the truth: for F (vec, on its 7-dim tangent), e2 (pixel position)
    and the transfers H_k x of the planes' noise-free points, the trace ratio (empirical mean
    squared error / mean predicted trace) and the NEES (mean of e^T C^+ e; its expectation is the
@@ -113,7 +114,7 @@ def _epipole_px(F):
     return e[:2] / e[2]
 
 
-def covariance(mc_scenes: int, draws: int, seed: int, tau: float = 1.0) -> dict:
+def covariance(mc_scenes: int, draws: int, seed: int, tau: float = 1.0, known: bool = False) -> dict:
     """Trace ratios and NEES of RELIEF's F, e2 and transfer covariances under fresh relief + noise."""
     acc = {"F": [], "e2": [], "transfer": []}
     nees = {"F": [], "e2": [], "transfer": []}
@@ -132,7 +133,7 @@ def covariance(mc_scenes: int, draws: int, seed: int, tau: float = 1.0) -> dict:
             X = displace_relief(base.X, base.labels, base.planes, base.P1, base.P2, base.H, tau * SIGMA, rng)
             x1 = project(base.P1, X) + SIGMA * rng.standard_normal((len(X), 2))
             x2 = project(base.P2, X) + SIGMA * rng.standard_normal((len(X), 2))
-            r = fhgraph.estimate(x1, x2, base.labels, sigma=SIGMA, relief="estimate")
+            r = fhgraph.estimate(x1, x2, base.labels, sigma=SIGMA, relief=tau * SIGMA if known else "estimate")
             Ft = base.F / np.linalg.norm(base.F)
             Ft = Ft if np.sum(Ft * r.F) > 0 else -Ft
             errs["F"].append((r.F - Ft).ravel())
@@ -221,8 +222,11 @@ def markdown(res: dict, args, seconds: float) -> str:
           "|---|---|---:|---:|---:|---:|"]
     for t, c in res["covariance"].items():
         for q in ("F", "e2", "transfer"):
-            L.append(f"| {t} sigma | {q} | {c[q]['trace_ratio']:.3f} | {c[q]['nees']:.3f} | {c[q]['dim']} | "
+            L.append(f"| {t} | {q} | {c[q]['trace_ratio']:.3f} | {c[q]['nees']:.3f} | {c[q]['dim']} | "
                      f"{c[q]['scenes']} |")
+    L += ["", "\"given\": the estimate with the true relief (``relief=2.0``) instead of ``\"estimate\"``: the model's "
+          "covariance itself; the gap to the estimated rows is the uncertainty of each draw's tau_k (20 points "
+          "per plane), which the first-order covariance does not carry."]
     L += ["", "## 3. Real sequences (labels of `fhgraph sequence`, sigma 0.5 px; mean Zhang distance to the cameras' "
           "F; median eq. (17) of H on the camera-consistent points)", "",
           "| sequence | pairs | F: SIMU | LM | RELIEF | H: SIMU | LM | RELIEF | planes with relief | median tau_k px |",
@@ -256,7 +260,8 @@ def main(argv=None) -> dict:
     t0 = time.time()
     res = {"simulation": simulation(args.scenes, args.seed)}
     print("covariance ...", flush=True)
-    res["covariance"] = {f"tau={t:g}": covariance(args.mc_scenes, args.draws, args.seed, t) for t in (1.0, 2.0)}
+    res["covariance"] = {f"tau={t:g} sigma": covariance(args.mc_scenes, args.draws, args.seed, t) for t in (1.0, 2.0)}
+    res["covariance"]["tau=2 sigma, given"] = covariance(args.mc_scenes, args.draws, args.seed, 2.0, known=True)
     print(res["covariance"], flush=True)
     res["real"] = {} if args.quick else real(args.data, args.samples)
     res["speed"] = speed(3 if args.quick else 20)
