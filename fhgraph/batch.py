@@ -67,12 +67,12 @@ def _auto_chunksize(total: int) -> int:
 
 
 def estimate_many(jobs, *, method: str = "joint", sigma="auto", parameterization: str = "reduced", options=None,
-                  executor=None, progress: bool = True, chunksize=None, errors: str = "raise") -> list:
+                  relief=0.0, executor=None, progress: bool = True, chunksize=None, errors: str = "raise") -> list:
     """Estimate many independent pairs; results in the order of ``jobs``.
 
     Args:
         jobs: iterable of ``(x1, x2, labels)`` tuples, as for :func:`fhgraph.estimate`.
-        method, sigma, parameterization, options: as for :func:`fhgraph.estimate`, for every job.
+        method, sigma, parameterization, options, relief: as for :func:`fhgraph.estimate`, for every job.
         executor: None (run here, one after the other) or any ``concurrent.futures.Executor`` -
             a ``ProcessPoolExecutor`` locally, or a cluster's executor (e.g. a ``dask.distributed``
             client's ``get_executor()``). Jobs and results travel by pickle.
@@ -118,7 +118,8 @@ def estimate_many(jobs, *, method: str = "joint", sigma="auto", parameterization
                 _check_job(job)
             except TypeError as exc:
                 raise TypeError(f"jobs[{n}]: {exc}") from None
-    kwargs = {"method": method, "sigma": sigma, "parameterization": parameterization, "options": options}
+    kwargs = {"method": method, "sigma": sigma, "parameterization": parameterization, "options": options,
+              "relief": relief}
     total = len(jobs)
     results = [None] * total
     if executor is None:

@@ -265,6 +265,16 @@ def _sigma_arg(text: str):
     return value
 
 
+def _relief_arg(text: str):
+    """--relief: a number of pixels >= 0 or 'estimate'."""
+    if text == "estimate":
+        return text
+    value = _float_or_nan(text)
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a number of pixels >= 0 or 'estimate', got {text!r}")
+    return value
+
+
 def _positive_float(text: str) -> float:
     value = _float_or_nan(text)
     if not (math.isfinite(value) and value > 0):
@@ -322,7 +332,8 @@ def _estimate(args) -> int:
         raise CLIError("--covariance: the covariances are written to the --json file; give --json PATH")
     try:  # --no-planes: a robust F alone from raw matches (wrong ones rejected, label -2)
         r = fhgraph.estimate(x1, x2, labels, method=args.method, sigma=args.sigma,
-                             rng=args.seed if labels is None else None, planes=not args.no_planes)
+                             rng=args.seed if labels is None else None, planes=not args.no_planes,
+                             relief=args.relief)
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
     print(r.summary())
@@ -369,7 +380,7 @@ def _images(args) -> int:
     if args.K2 and not args.K:
         raise CLIError("--K2: needs --K (the intrinsics of the first camera)")
     try:
-        r = fhgraph.estimate(m.x1, m.x2, None, sigma=args.sigma, rng=args.seed, K1=K1, K2=K2)
+        r = fhgraph.estimate(m.x1, m.x2, None, sigma=args.sigma, rng=args.seed, K1=K1, K2=K2, relief=args.relief)
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
     print(r.summary())
@@ -452,6 +463,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="noise, px, 'estimate' or 'auto' (default: 1 px with --labels, else measured from "
                         "the matches, see fhgraph.estimate)")
     e.add_argument("--covariance", action="store_true", help="also write the covariances")
+    e.add_argument("--relief", type=_relief_arg, default=0.0,
+                   help="each plane's relief, px, or 'estimate' (from its points; for facades that are not flat); "
+                        "default 0: flat planes, the paper's model")
     e.add_argument("--seed", type=_seed_arg, default=0,
                    help="seed of the automatic plane and outlier detection (without --labels or --no-planes)")
     e.add_argument("--json", metavar="PATH", help="also write the estimate as JSON")
@@ -463,6 +477,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="noise of the matches, px, or 'estimate' (the default: measured from the matches; the "
                          "best F, while a larger sigma merges planes that are not flat at the matches' noise)")
     im.add_argument("--detector", choices=["sift", "orb"], default="sift", help="features (default sift)")
+    im.add_argument("--relief", type=_relief_arg, default=0.0,
+                    help="each plane's relief, px, or 'estimate' (default 0: flat planes)")
     im.add_argument("--ratio", type=_ratio_arg, default=0.8, help="Lowe's ratio test bound, in (0, 1] (default 0.8)")
     im.add_argument("--max-features", type=_int_at_least(2, "an integer >= 2"), default=8000,
                     help="features per image (default 8000)")

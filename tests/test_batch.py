@@ -174,3 +174,17 @@ def test_errors_argument_is_checked():
     for bad in ("ignore", None, True):
         with pytest.raises(ValueError, match=r"errors: expected one of 'raise', 'return', got "):
             fhgraph.estimate_many(jobs(1), progress=False, errors=bad)
+
+
+def test_relief_passes_through_and_changes_the_estimates():
+    from fhgraph.simulate import simulate
+
+    scs = [simulate(2, sigma=0.5, points_per_plane=40, relief=1.5, rng=s) for s in range(3)]
+    jobs = [(sc.x1, sc.x2, sc.labels) for sc in scs]
+    many = fhgraph.estimate_many(jobs, relief="estimate", progress=False)
+    for (x1, x2, lab), r in zip(jobs, many):
+        one = fhgraph.estimate(x1, x2, lab, relief="estimate")
+        assert r.relief == one.relief and any(t > 0 for t in r.relief.values())
+        np.testing.assert_array_equal(r.F, one.F)
+    plain = fhgraph.estimate_many(jobs, progress=False)
+    assert all(all(t == 0 for t in r.relief.values()) for r in plain)

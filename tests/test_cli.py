@@ -364,3 +364,19 @@ def test_images_with_intrinsics_prints_the_pose_and_the_normals(tmp_path, capsys
           "--K: expected a 3x3 matrix")
     fails(capsys, ["images", str(seq.image_paths[0]), str(seq.image_paths[4]), "--K2", str(kfile)],
           "--K2: needs --K")
+
+
+def test_estimate_takes_relief(tmp_path, capsys):
+    from fhgraph.simulate import simulate
+
+    sc = simulate(2, sigma=0.5, points_per_plane=40, relief=1.5, rng=3)
+    path = tmp_path / "m.csv"
+    np.savetxt(path, np.column_stack([sc.x1, sc.x2, sc.labels]), delimiter=",", header="x1,y1,x2,y2,plane",
+               comments="")
+    out = tmp_path / "r.json"
+    assert main(["estimate", str(path), "--labels", "plane", "--relief", "estimate", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    want = fhgraph.estimate(sc.x1, sc.x2, sc.labels, relief="estimate").relief
+    assert {int(k): v for k, v in doc["relief"].items()} == pytest.approx(want) and any(v > 0 for v in want.values())
+    fails(capsys, ["estimate", str(path), "--labels", "plane", "--relief", "-1"],
+          "argument --relief: expected a number of pixels >= 0 or 'estimate'")
