@@ -300,11 +300,12 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     graph = None
     if rule == "energy":
         graph = neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
-    best, best_total, H_prev = None, np.inf, {}
+    best, best_total, H_prev, tested = None, np.inf, {}, False
     if not sub.all():  # the planes of the subsample, refined on it, label every match first
         r = estimate_labelled(x1[use], x2[use], labels[use], method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
                               initial=None if method == "linear" else {"F": F}, relief=relief, **calib)
+        tested = True
         if r.F is None:  # calibrated, a pure rotation: no epipolar geometry to re-assign by
             return _rotation_auto(r, x1, x2, labels, use, calib)
         plane_sigma = None
@@ -324,7 +325,8 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         try:
             r = estimate_labelled(x1[use], x2[use], labels[use], method=method, sigma=sigma,
                                   parameterization=parameterization, options=options, priors=priors, robust=robust,
-                                  initial=warm, relief=relief, **calib)
+                                  initial=warm, relief=relief, degeneracy_test=not tested, **calib)
+            tested = True  # the matches of the later rounds are the same scene: one planar test is enough
             if r.F is None:  # calibrated, a pure rotation: no epipolar geometry to re-assign by
                 return _rotation_auto(r, x1, x2, labels, use, calib)
         except DegenerateError:
@@ -362,7 +364,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
             try:
                 best = estimate_labelled(x1[tight], x2[tight], labels[tight], method=method, sigma=sigma,
                                          parameterization=parameterization, options=options, priors=priors,
-                                         robust=robust, initial=warm, relief=relief, **calib)
+                                         robust=robust, initial=warm, relief=relief, degeneracy_test=False, **calib)
             except DegenerateError:
                 pass
     return _full_result(best, x1, x2, np.where(use, labels, OUTLIER), use)

@@ -22,7 +22,8 @@ def refine_F(x1, x2, F0=None) -> np.ndarray:
     ``method="separate"`` and no planes), from F0 (3, 3) when given (else from the 8-point F). Raises
     ValueError (DegenerateError included) when it cannot."""
     return estimate_labelled(x1, x2, np.full(len(x1), -1), method="separate", sigma=1.0, parameterization="reduced",
-                             options=SolverOptions(), initial=None if F0 is None else {"F": F0}).F
+                             options=SolverOptions(), initial=None if F0 is None else {"F": F0},
+                             degeneracy_test=False).F  # a refit of the robust F: the estimate tests planarity
 
 
 def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes: int | None = None,

@@ -257,7 +257,8 @@ class _Inputs:
     F8: np.ndarray | None = None  # the normalized 8-point F of all matches (N >= 8)
 
 
-def _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust, relief) -> _Inputs:
+def _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust, relief,
+           degeneracy_test=True) -> _Inputs:
     labels = chk.check_labels(labels, len(x1))
     _, ids = _check_planes(x1, x2, labels, sigma)
     model = None if method == "linear" else model_class(method, parameterization)
@@ -267,7 +268,8 @@ def _check(x1, x2, labels, method, sigma, parameterization, initial, options, pr
     relief = _check_relief(relief, method, ids)
     # the normalized 8-point F of all matches: the degeneracy test and the initialization share it
     F8 = eight_point(x1, x2) if len(x1) >= 8 else None
-    _check_not_one_homography(x1, x2, ids, sigma, robust, F8)
+    if degeneracy_test:
+        _check_not_one_homography(x1, x2, ids, sigma, robust, F8)
     F0, H0 = _parse_initial(initial, ids)
     return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, relief, F0, H0, F8)
 
@@ -520,14 +522,17 @@ def _linear_result(c: _Inputs, F, Hs) -> TwoViewResult:
 
 def estimate_labelled(x1, x2, labels, *, method: str, sigma, parameterization: str, initial=None,
                       options: SolverOptions, priors=None, robust=None, relief=0.0, K1=None,
-                      K2=None) -> TwoViewResult:
+                      K2=None, degeneracy_test: bool = True) -> TwoViewResult:
     """``fhgraph.estimate`` with labels given, for checked (N, 2) pixel points, a valid method,
     parameterization and sigma (pixels or "estimate") and solver options (see :func:`fhgraph.estimate`);
-    with intrinsics K1, K2 (3, 3) the calibrated estimate (:func:`estimate_calibrated`)."""
+    with intrinsics K1, K2 (3, 3) the calibrated estimate (:func:`estimate_calibrated`).
+    ``degeneracy_test=False`` skips the test of one homography against F (for callers that already
+    made it on the same matches: the rounds of automatic estimation, the refits of a robust F)."""
     if K1 is not None or K2 is not None:
         return estimate_calibrated(x1, x2, labels, K1=K1, K2=K2, method=method, sigma=sigma, initial=initial,
                                    options=options, priors=priors, robust=robust, relief=relief)
-    c = _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust, relief)
+    c = _check(x1, x2, labels, method, sigma, parameterization, initial, options, priors, robust, relief,
+               degeneracy_test)
     F0, Hs = _linear_estimates(c)
     if c.model is None:
         return _linear_result(c, F0, Hs)
