@@ -58,6 +58,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from .sampson import HomographyTerm
+
 __all__ = ["relief_directions", "relief_components", "relief_whitening", "whitening_strength", "estimate_relief",
            "estimate_reliefs", "ReliefEstimate"]
 
@@ -77,15 +79,7 @@ def relief_directions(F: np.ndarray, H: np.ndarray, x1: np.ndarray, x2: np.ndarr
     n = len(x1)
     X1 = np.column_stack([x1, np.ones(n)])
     X2 = np.column_stack([x2, np.ones(n)])
-    u, v = x2[:, 0], x2[:, 1]
-    h3 = X1 @ H[2]
-    p = v[:, None] * H[2, :2] - H[1, :2]  # J row 0: (p1, p2, 0, h3)
-    q = H[0, :2] - u[:, None] * H[2, :2]  # J row 1: (q1, q2, -h3, 0)
-    a = np.einsum("ij,ij->i", p, p) + h3 * h3
-    b = np.einsum("ij,ij->i", p, q)
-    c = np.einsum("ij,ij->i", q, q) + h3 * h3
-    ba = b / a
-    sa, sd = np.sqrt(a), np.sqrt(c - b * ba)
+    P, Q, h3, sa, ba, sd = HomographyTerm(x1, x2, precompute=False).whitening_parts(np.asarray(H, dtype=float))
 
     def unit_dirs(lines):
         d = np.column_stack([lines[:, 1], -lines[:, 0]])
@@ -94,7 +88,7 @@ def relief_directions(F: np.ndarray, H: np.ndarray, x1: np.ndarray, x2: np.ndarr
     d1 = unit_dirs(X2 @ F)  # along l1 = F^T x2 in view 1
     d2 = unit_dirs(X1 @ F.T)  # along l2 = F x1 in view 2
     out = []
-    for g0, g1 in ((np.einsum("ij,ij->i", p, d1), np.einsum("ij,ij->i", q, d1)),  # J (d1, 0)
+    for g0, g1 in ((P[0] * d1[:, 0] + P[1] * d1[:, 1], Q[0] * d1[:, 0] + Q[1] * d1[:, 1]),  # J (d1, 0)
                    (h3 * d2[:, 1], -h3 * d2[:, 0])):  # J (0, d2)
         out.append(np.column_stack([g0 / sa, (g1 - ba * g0) / sd]))  # L^-1 J D
     S = out[0][:, :, None] * out[0][:, None, :] + out[1][:, :, None] * out[1][:, None, :]

@@ -232,6 +232,13 @@ class HomographyTerm(_LinearMaps):
         w = e2 - ba * e1
         return e1, a, ba, d, w, lin
 
+    def whitening_parts(self, H: np.ndarray):
+        """The parts of the whitening at H: (P (2, N), Q (2, N), h3 (N,), sqrt(a) (N,), b / a (N,),
+        sqrt(d) (N,)), where J_i = d eps / d (x, y, u, v) has rows (P_i, 0, h3_i) and (Q_i, -h3_i, 0),
+        and L = [[sqrt(a), 0], [b / sqrt(a), sqrt(d)]] with L L^T = J J^T (r = L^-1 eps)."""
+        _, a, ba, d, _, lin = self._parts(H)
+        return lin[2:4], lin[4:6], lin[6], np.sqrt(a), ba, np.sqrt(d)
+
     def residuals(self, H: np.ndarray) -> np.ndarray:
         e1, a, _, d, w, _ = self._parts(H)
         r = np.empty((2, len(e1)))
