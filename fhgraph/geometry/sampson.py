@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["EpipolarTerm", "HomographyTerm", "HomographyTerms", "plane_groups", "epipolar_residuals",
-           "homography_residuals", "sampson_F", "sampson_H", "sampson_H_batch"]
+           "homography_residuals", "sampson_F", "sampson_H", "sampson_H_batch", "sampson_H_stack"]
 
 
 # Below this many points a term stores, for each of the 9 entries of vec(M), the quantities that are
@@ -340,18 +340,59 @@ def sampson_H(H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     return (homography_residuals(H, x1, x2) ** 2).sum(axis=1)
 
 
+def sampson_H_stack(H: np.ndarray, X1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """Sampson errors (15) (K, n) of K homographies H (K, 3, 3) at n matches: X1 (n, 3) homogeneous
+    with last coordinate 1, x2 (n, 2), one frame; NaN or a tiny negative value where H is degenerate
+    at a match (J J^T singular).
+
+    eps = the first two rows of [x2]_x H x1, J = d eps / d (x1, y1, u, v) with rows (p1, p2, 0, h3) and
+    (q1, q2, -h3, 0), S = eps^T (J J^T)^-1 eps by the Schur complement, written for many hypotheses at
+    once with few temporaries (RANSAC scores thousands of them).
+    """
+    H = np.asarray(H, dtype=float)
+    u, v = x2[:, 0], x2[:, 1]
+    h = H @ X1.T  # (K, 3, n)
+    h1, h2, h3 = h[:, 0], h[:, 1], h[:, 2]
+    e1 = v * h3
+    e1 -= h2
+    e2 = u * h3
+    np.subtract(h1, e2, out=e2)
+    H20, H21 = H[:, 2, 0:1], H[:, 2, 1:2]
+    p1 = v * H20
+    p1 -= H[:, 1, 0:1]
+    p2 = v * H21
+    p2 -= H[:, 1, 1:2]
+    q1 = u * H20
+    np.subtract(H[:, 0, 0:1], q1, out=q1)
+    q2 = u * H21
+    np.subtract(H[:, 0, 1:2], q2, out=q2)
+    hh = h3 * h3
+    a = p1 * p1
+    a += p2 * p2
+    a += hh
+    b = p1 * q1
+    b += p2 * q2
+    c = q1 * q1
+    c += q2 * q2
+    c += hh
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ba = b / a
+        w = ba * e1
+        np.subtract(e2, w, out=w)
+        e1 *= e1
+        e1 /= a
+        b *= ba
+        np.subtract(c, b, out=c)
+        w *= w
+        w /= c
+        e1 += w
+    return e1
+
+
 def sampson_H_batch(Hs: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """Sampson errors (15) (K, N) of K homographies Hs (K, 3, 3) at the same N points x1, x2 (N, 2).
 
-    Row k equals ``sampson_H(Hs[k], x1, x2)`` (the same Schur-complement formula, evaluated for all K
-    at once); NaN or a tiny negative value where H is degenerate at a point (J J^T singular).
+    Row k equals ``sampson_H(Hs[k], x1, x2)``; NaN or a tiny negative value where H is degenerate at a
+    point (J J^T singular). :func:`sampson_H_stack` with the points made homogeneous.
     """
-    lin = HomographyTerm(x1, x2, precompute=False)._res_direct(np.asarray(Hs, dtype=float))
-    e1, e2, p1, p2, q1, q2, h3 = np.moveaxis(lin, -2, 0)
-    a = p1 * p1 + p2 * p2 + h3 * h3
-    b = p1 * q1 + p2 * q2
-    c = q1 * q1 + q2 * q2 + h3 * h3
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ba = b / a
-        w = e2 - ba * e1
-        return e1 * e1 / a + w * w / (c - b * ba)
+    return sampson_H_stack(np.asarray(Hs, dtype=float), np.column_stack([x1, np.ones(len(x1))]), x2)
