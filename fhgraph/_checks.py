@@ -7,7 +7,7 @@ import numbers
 import numpy as np
 
 __all__ = ["as_rng", "check_points", "check_pair", "check_labels", "check_sigma", "check_choice", "check_int",
-           "check_matrix3", "check_probability", "plain"]
+           "check_matrix3", "check_intrinsics", "check_probability", "plain"]
 
 
 def plain(value):
@@ -165,3 +165,14 @@ def check_matrix3(M, name: str) -> np.ndarray:
     if not np.all(np.isfinite(a)) or not np.any(a):
         raise ValueError(f"{name}: expected a finite non-zero (3, 3) matrix")
     return a / np.abs(a).max()  # scale-free: F and H are defined up to scale
+
+
+def check_intrinsics(K, name: str) -> np.ndarray:
+    """Camera intrinsics (3, 3) scaled to K[2, 2] = 1: finite, last row (0, 0, k != 0), invertible."""
+    K = check_matrix3(K, name)
+    if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] == 0:
+        raise ValueError(f"{name}: expected intrinsics with last row (0, 0, k), k != 0, got {K[2].tolist()}")
+    K = K / K[2, 2]
+    if abs(np.linalg.det(K)) < 1e-12 * np.abs(K).max() ** 2:
+        raise ValueError(f"{name}: the intrinsics are singular (det {np.linalg.det(K):.3g})")
+    return K

@@ -343,16 +343,19 @@ def _estimate(args) -> int:
 
 
 def _read_K(path, option: str) -> np.ndarray:
-    """A 3x3 intrinsic matrix from a whitespace-separated text file (CLIError when it is not one)."""
+    """Camera intrinsics from a 3x3 whitespace-separated text file (CLIError when it is not one)."""
+    from ._checks import check_intrinsics
+
     try:
         K = np.loadtxt(path, ndmin=2)
     except (OSError, ValueError) as exc:
         raise CLIError(f"{option}: cannot read a 3x3 matrix from {path} ({exc})") from None
-    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+    if K.shape != (3, 3):
         raise CLIError(f"{option}: expected a 3x3 matrix of finite numbers in {path}, got shape {K.shape}")
-    if abs(np.linalg.det(K)) < 1e-12:
-        raise CLIError(f"{option}: the matrix in {path} is singular; expected camera intrinsics")
-    return K
+    try:
+        return check_intrinsics(K, f"{option} {path}")
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
 
 
 def _images(args) -> int:

@@ -582,17 +582,6 @@ def estimate_homography(x1, x2, *, method: str = "lm", sigma=1.0, initial=None, 
 
 # -- calibrated cameras (K1, K2 known) -------------------------------------------------------------------
 
-def _check_K(K, name: str) -> np.ndarray:
-    """Intrinsics (3, 3) scaled to K[2, 2] = 1: finite, last row (0, 0, k != 0), invertible."""
-    K = chk.check_matrix3(K, name)
-    if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] == 0:
-        raise ValueError(f"{name}: expected intrinsics with last row (0, 0, k), k != 0, got {K[2].tolist()}")
-    K = K / K[2, 2]
-    if abs(np.linalg.det(K)) < 1e-12 * np.abs(K).max() ** 2:
-        raise ValueError(f"{name}: the intrinsics are singular (det {np.linalg.det(K):.3g})")
-    return K
-
-
 def _gric(residuals: np.ndarray, dims: np.ndarray, sigma: float, n_params: int) -> float:
     """Torr's GRIC (1998) of a model from per-match residuals (px), the dimension of the model's
     manifold per match (2 for a homography, 3 for F) and its number of parameters; a match has r = 4
@@ -689,7 +678,8 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
     (the calibrated model without planes), each H_k by Sampson LM on its points, n_k from its
     decomposition nearest to (R, t). "linear": the 8-point F and the DLT H_k, then the decompositions.
     """
-    K1, K2 = _check_K(K1 if K1 is not None else K2, "K1"), _check_K(K2 if K2 is not None else K1, "K2")
+    K1 = chk.check_intrinsics(K1 if K1 is not None else K2, "K1")
+    K2 = chk.check_intrinsics(K2 if K2 is not None else K1, "K2")
     labels = chk.check_labels(labels, len(x1))
     _, ids = _check_planes(x1, x2, labels, sigma)
     if not ids and len(x1) < 5:
