@@ -716,14 +716,17 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
             raise ValueError(f"x1, x2: {len(x1)} points; the separate E needs at least 8")
         cE = replace(c, labels=np.full(len(x1), -1), ids=[], priors=(), relief=None)
         dataE = PairData(x1=x1n, x2=x2n, labels=cE.labels, plane_ids=[], frame=frame)
-        mE, pE = Calibrated.initialize(Keys(), frame.F_to_frame(eight_point(x1, x2)), [], K1=K1n, K2=K2n, x1=x1n, x2=x2n)
+        F_lin = eight_point(x1, x2)
+        mE, pE = Calibrated.initialize(Keys(), frame.F_to_frame(F_lin), [], K1=K1n, K2=K2n, x1=x1n, x2=x2n)
         resE = _result(cE, pE, _refine(PairProblem(dataE, mE, ResidualNoise(sigma_used * frame.s), pE), pE, cE))
         Hr = {pid: estimate_homography(x1[labels == pid], x2[labels == pid], sigma=sigma_used, options=options).H
               for pid in ids}
         R, t = resE._state.params["R"], resE._state.params["t"]
         n = [_nearest_decomposition(Hr[pid], R, t, K1, K2, x1[labels == pid], x2[labels == pid]) for pid in ids]
         residuals, cost = cost_terms(resE.F, [Hr[pid] for pid in ids], ids, x1, x2, labels)
-        res = replace(resE, H=Hr, labels=labels, residuals=residuals, final_cost=cost, method="separate")
+        _, cost0 = cost_terms(F_lin, Hs, ids, x1, x2, labels)  # (16) at the linear estimates, as final_cost
+        res = replace(resE, H=Hr, labels=labels, residuals=residuals, initial_cost=cost0, final_cost=cost,
+                      method="separate")
         return _with_pose(res, {"R": R, "t": t, "n": n}, ids)
     # joint
     data = PairData(x1=x1n, x2=x2n, labels=labels, plane_ids=ids, frame=frame)
