@@ -129,10 +129,10 @@ class Solution:
 
     def _pixel_H_jac(self, plane):
         ids = self.problem.plane_ids
-        if plane not in ids and not ids:
-            raise ValueError(f"plane: this estimate carries no homography covariance (its homographies, if any, were "
-                             f"fitted one by one: method='separate' with K refines E alone); "
-                             f"fhgraph.estimate_homography on a plane's points gives one")
+        if not ids:
+            raise ValueError("plane: this estimate carries no homography covariance (its homographies, if any, were "
+                             "fitted one by one: method='separate' with K refines E alone); "
+                             "fhgraph.estimate_homography on a plane's points gives one")
         if plane not in ids:
             raise ValueError(f"plane: expected one of the estimated planes {ids}, got {plane!r}")
         _, Hs = self._model_jacobians()

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import fhgraph
-from fhgraph.errors import DegenerateError
 from fhgraph.geometry import essential as ess
 from fhgraph.geometry.frames import Frame
 from fhgraph.graph.keys import Keys
