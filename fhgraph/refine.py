@@ -34,8 +34,7 @@ from .geometry import essential as ess
 from .geometry.degeneracy import design_rank, group_line_distances, homography_selection, is_collinear
 from .geometry.frames import Frame
 from .geometry.linear import plane_parallax_F
-from .geometry.relief import estimate_relief, estimate_reliefs, relief_directions, relief_whitening, \
-    whitening_strength
+from .geometry.relief import estimate_reliefs, plane_relief_parts, relief_whitening, whitening_strength
 from .graph.keys import Keys
 from .graph.models import Calibrated, PairModel, RotationOnly, SingleHomography, model_class
 from .graph.noise import ResidualNoise
@@ -59,6 +58,8 @@ PARAMETERIZATIONS = ("reduced", "full")
 RELIEF_LEVEL = 0.99
 _RELIEF_ROUNDS = 4
 _RELIEF_SETTLED = 0.02
+#: the relative tolerance of the first (flat) solve that only feeds the first relief estimate
+_RELIEF_START_TOLERANCE = 1e-4
 
 #: a solve that takes more iterations than this is restarted from its end (see _refine), at most
 #: _MAX_RESTARTS times; well-conditioned problems take 3-6 iterations
@@ -380,23 +381,29 @@ def _irls(problem: PairProblem, out: SolveOutput, robust: RobustLoss, options) -
     return problem, out, its
 
 
-def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs) -> tuple[PairProblem, SolveOutput, int, dict]:
+def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs,
+            finish: bool = False) -> tuple[PairProblem, SolveOutput, int, dict]:
     """Plane relief (:mod:`fhgraph.geometry.relief`): each plane's residual rows whitened by
     I - c_k u u^T along its relief directions u, re-estimated at each solution ("estimate": tau_k by
-    variance components at RELIEF_LEVEL, shrunk across the pair's planes; a number: tau_k given,
-    against the noise sigma or, with sigma="estimate", the plane's own across scale) and solved
+    variance components at RELIEF_LEVEL against the pair's pooled noise, shrunk across its planes; a number: tau_k given,
+    against the noise sigma or, with sigma="estimate", the pair's pooled across scale) and solved
     again, until every plane's whitening changes by less than _RELIEF_SETTLED (strength c_k and the
-    turn of its directions; the along weights by less than 2%) or _RELIEF_ROUNDS solves."""
+    turn of its directions; the along weights by less than 2%) or _RELIEF_ROUNDS solves. ``finish``:
+    ``out`` stopped at _RELIEF_START_TOLERANCE; when no plane has relief it is solved on to the
+    caller's tolerance (every other round already is)."""
     data, s = problem.data, problem.frame.s
     masks = data.masks()[1]
+    rows = [np.flatnonzero(m) for m in masks]  # the planes' points, in position order
+    cut = np.cumsum([len(i) for i in rows])[:-1]
+    at, pos = np.concatenate(rows), np.repeat(np.arange(len(rows)), [len(i) for i in rows])
+    x1, x2 = data.x1[at], data.x2[at]
     applied, strength, dirs = {pid: 0.0 for pid in c.ids}, {}, {}  # tau_k, c_k and u of the problem's whitening
     its = 0
     for round_ in range(_RELIEF_ROUNDS + 1):
-        params = problem.read(out.values)
-        Fn, Hn = problem.FH(params)
-        R = problem.model.plane_residuals(problem.terms(), params)
-        us = [relief_directions(Fn, Hn[k], data.x1[masks[k]], data.x2[masks[k]]) for k in range(len(c.ids))]
-        if c.relief == "estimate":
+        Fn, Hn = problem.FH(problem.read(out.values))
+        r, u = plane_relief_parts(Fn, np.array([Hn[k] for k in range(len(rows))])[pos], x1, x2)
+        R, us = np.split(r, cut, axis=1), np.split(u, cut)
+        if c.relief == "estimate" or c.sigma == "estimate":  # the second: for the pair's pooled noise level
             ests = estimate_reliefs([R[k] for k in range(len(c.ids))], us, RELIEF_LEVEL)
         ratios, taus = {}, {}
         for k, pid in enumerate(c.ids):
@@ -404,14 +411,17 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs) -> tuple[PairPro
                 ratios[k], taus[pid] = ests[k].ratio2, float(np.sqrt(ests[k].tau2)) / s
             else:
                 tau = c.relief.get(pid, 0.0)
-                noise2 = estimate_relief(R[k], us[k], RELIEF_LEVEL).s2 / s**2 if c.sigma == "estimate" else c.sigma**2
+                noise2 = ests[k].s2 / s**2 if c.sigma == "estimate" else c.sigma**2
                 ratios[k], taus[pid] = (tau * tau / noise2 if noise2 > 0 else 0.0), tau
         new = {k: whitening_strength(r2) for k, r2 in ratios.items() if r2 > 0}
         # the whitening I - c u u^T moves by |c - c_old| plus about c |sin| of the directions' turn
         if new.keys() == strength.keys() and all(
                 abs(new[k] - strength[k]) + new[k] * np.abs(us[k][:, 0] * dirs[k][:, 1] - us[k][:, 1] * dirs[k][:, 0]).max()
                 < _RELIEF_SETTLED for k in new):
-            break  # settled (or flat everywhere: the paper's model, no extra solve)
+            if finish and not strength:  # flat everywhere: the paper's model, finished from the loose solve
+                out = solve(problem.graph(), out.values, c.options)
+                its += out.iterations
+            break  # settled
         if round_ == _RELIEF_ROUNDS:
             break
         W = {k: relief_whitening(us[k], ratios[k]) for k in new}
@@ -455,7 +465,11 @@ def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
         start = RobustLoss("huber", robust.scale, robust.max_rounds, robust.tolerance)
     if start is not None:  # the first solve is already weighted, at the initial values
         problem = problem.replace(noise=problem.noise.reweighted(_weights(problem, values0, start)))
-    problem, out, iterations, history = _solve_with_restarts(problem, values0, c.options)
+    # with relief and no robust loss, the first solve only has to be close enough for the relief
+    # estimate (_relief finishes it at the caller's tolerance)
+    loose = c.relief is not None and robust is None and c.options.relative_tolerance < _RELIEF_START_TOLERANCE
+    first = replace(c.options, relative_tolerance=_RELIEF_START_TOLERANCE) if loose else c.options
+    problem, out, iterations, history = _solve_with_restarts(problem, values0, first)
     if robust is not None:
         for loss in ((start, robust) if start is not robust else (robust,)):
             problem, out, its = _irls(problem, out, loss, c.options)
@@ -464,7 +478,7 @@ def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
             out = replace(out, status=Status.FEW_INLIERS)
     relief = {pid: 0.0 for pid in c.ids} if not problem.model.independent else {}
     if c.relief is not None:
-        problem, out, its, relief = _relief(problem, out, c)
+        problem, out, its, relief = _relief(problem, out, c, finish=loose)
         iterations += its
     sigma = c.sigma
     if sigma == "estimate":

@@ -60,7 +60,7 @@ import numpy as np
 
 from .sampson import HomographyTerm
 
-__all__ = ["relief_directions", "relief_components", "relief_whitening", "whitening_strength", "estimate_relief",
+__all__ = ["relief_directions", "plane_relief_parts", "relief_components", "relief_whitening", "whitening_strength", "estimate_relief",
            "estimate_reliefs", "ReliefEstimate"]
 
 #: the gross-error trim keeps the points within the chi2_2 bound at this level (the level of fhgraph's label
@@ -80,7 +80,31 @@ def relief_directions(F: np.ndarray, H: np.ndarray, x1: np.ndarray, x2: np.ndarr
     X1 = np.column_stack([x1, np.ones(n)])
     X2 = np.column_stack([x2, np.ones(n)])
     P, Q, h3, sa, ba, sd = HomographyTerm(x1, x2, precompute=False).whitening_parts(np.asarray(H, dtype=float))
+    return _directions(F, X1, X2, P, Q, h3, sa, ba, sd)
 
+
+def plane_relief_parts(F: np.ndarray, H: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The homography residual rows r of (15) (2, N) and the relief directions u (N, 2) of (N, 2)
+    matches x1, x2 each under its own homography H (N, 3, 3) (the planes of a pair at once; any one
+    frame, F and H in it): :meth:`HomographyTerm.residuals` and :func:`relief_directions` in one pass."""
+    n = len(x1)
+    X1 = np.column_stack([x1, np.ones(n)])
+    u2, v2 = x2[:, 0], x2[:, 1]
+    h = np.einsum("nij,nj->in", H, X1)
+    e1, e2 = v2 * h[2] - h[1], h[0] - u2 * h[2]
+    P = (v2[:, None] * H[:, 2, :2] - H[:, 1, :2]).T  # d e1 / d x1
+    Q = (H[:, 0, :2] - u2[:, None] * H[:, 2, :2]).T  # d e2 / d x1
+    h3 = h[2]
+    a = P[0] ** 2 + P[1] ** 2 + h3 * h3
+    c = Q[0] ** 2 + Q[1] ** 2 + h3 * h3
+    b = P[0] * Q[0] + P[1] * Q[1]
+    ba = b / a
+    sa, sd = np.sqrt(a), np.sqrt(c - b * ba)
+    r = np.array([e1 / sa, (e2 - ba * e1) / sd])
+    return r, _directions(F, X1, np.column_stack([x2, np.ones(n)]), P, Q, h3, sa, ba, sd)
+
+
+def _directions(F, X1, X2, P, Q, h3, sa, ba, sd):
     def unit_dirs(lines):
         d = np.column_stack([lines[:, 1], -lines[:, 0]])
         return d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]
@@ -148,6 +172,16 @@ def _f_quantile(level: float, n1: int, n2: int) -> float:
     return float(f.ppf(level, n1, n2))
 
 
+def _median_abs(x: np.ndarray) -> float:
+    """np.median(np.abs(x)) (the same value) without its overhead on small arrays."""
+    n = len(x)
+    if n == 0:
+        return float("nan")
+    y = np.sort(np.abs(x))
+    m = n // 2
+    return float(y[m]) if n % 2 else float(0.5 * (y[m - 1] + y[m]))
+
+
 def estimate_relief(r: np.ndarray, u: np.ndarray, level: float = 0.99, fitted: int = 3) -> ReliefEstimate:
     """Variance components of one plane's (2, N) residual rows r with (N, 2) relief directions u
     at a fitted model (see the module docstring): with n points kept after the gross-error trim and
@@ -156,8 +190,8 @@ def estimate_relief(r: np.ndarray, u: np.ndarray, level: float = 0.99, fitted: i
     only when (sum b^2 / (n - fitted)) / (sum a^2 / n) exceeds the F(n - fitted, n) quantile at
     ``level``; then tau^2 = sum b^2 / (n - fitted) - sum a^2 / n."""
     b, a = relief_components(r, u)
-    s_a = 1.4826 * float(np.median(np.abs(a)))
-    s_b = 1.4826 * float(np.median(np.abs(b)))
+    s_a = 1.4826 * _median_abs(a)
+    s_b = 1.4826 * _median_abs(b)
     tiny = 1e-300
     keep = (a / max(s_a, tiny)) ** 2 + (b / max(s_b, tiny)) ** 2 <= _TRIM
     n = int(keep.sum())
@@ -172,28 +206,41 @@ def estimate_relief(r: np.ndarray, u: np.ndarray, level: float = 0.99, fitted: i
 
 
 def estimate_reliefs(rs: list, us: list, level: float = 0.99, fitted: int = 3) -> list:
-    """:func:`estimate_relief` for the planes of one view pair, each plane's along / across variance
-    ratio lambda_k = (s^2 + tau_k^2) / s^2 shrunk toward the pair's pooled ratio (empirical Bayes).
+    """:func:`estimate_relief` for the planes of one view pair, against the pair's pooled noise level,
+    each plane's along / across variance ratio shrunk toward the pair's pooled ratio (empirical Bayes).
 
-    A small plane's ratio is noisy (log lambda_k has variance about 2 / (n - 3) + 2 / n); the
-    planes of one pair share the cameras, the corner detector and usually the construction of the
-    scene, so their ratios are pooled: with log lambda_k ~ N(mu, omega^2) across planes (mu the log
-    of the pooled ratio, omega^2 by the method of moments), each plane's log lambda_k is replaced by
-    its posterior mean. A plane keeps tau_k = 0 unless its own test (:func:`estimate_relief`) calls
-    it not flat, so a flat plane stays flat with probability ``level`` whatever the other planes do;
-    otherwise tau_k^2 = s_k^2 (lambda_k - 1) with the shrunk lambda_k (0 if that is below 1)."""
+    Pooled noise. The planes of one pair share the cameras and the corner detector, so their across
+    components (noise only, whatever the relief) estimate one noise variance s^2 = sum_k sum a^2 /
+    sum_k n_k (each plane trimmed and truncation-corrected as in :func:`estimate_relief`). Each plane's
+    test compares its own along variance with it: (sum b^2 / (n_k - 3)) / s^2 follows F(n_k - 3,
+    sum_k n_k) under a flat plane, so a flat plane is still called flat with probability ``level``, but
+    a small plane's test no longer hangs on its own few across components (8 points whose across
+    components happen to be small made a flat-looking plane "rough" at 3x the pooled scale).
+
+    Shrinkage. A small plane's ratio lambda_k = (s^2 + tau_k^2) / s^2 is noisy (log lambda_k has
+    variance about 2 / (n_k - 3)); the planes of one pair usually share the construction of the scene,
+    so with log lambda_k ~ N(mu, omega^2) across planes (mu the log of the pooled ratio, omega^2 by the
+    method of moments) each plane's log lambda_k is replaced by its posterior mean. A plane keeps
+    tau_k = 0 unless its own test calls it not flat, so a flat plane stays flat with probability
+    ``level`` whatever the other planes do; otherwise tau_k^2 = s^2 (lambda_k - 1) with the shrunk
+    lambda_k (0 if that is below 1). With one plane this is :func:`estimate_relief`."""
     ests = [estimate_relief(r, u, level, fitted) for r, u in zip(rs, us)]
-    ok = [e for e in ests if e.dof_b > 0 and e.sum_a2 > 0 and e.sum_b2 > 0]
+    ok = [e for e in ests if e.dof_b > 0 and e.sum_a2 > 0]
     if len(ok) < 2:
         return ests
-    lam = np.array([(e.sum_b2 / e.dof_b) / (e.sum_a2 / e.kept) for e in ok])
-    v = np.array([2.0 / e.dof_b + 2.0 / e.kept for e in ok])
-    mu = math.log((sum(e.sum_b2 for e in ok) / sum(e.dof_b for e in ok))
-                  / (sum(e.sum_a2 for e in ok) / sum(e.kept for e in ok)))
-    omega2 = max(0.0, float(np.mean((np.log(lam) - mu) ** 2 - v)))
-    for e in ests:
+    n_a = sum(e.kept for e in ok)
+    s2 = sum(e.sum_a2 for e in ok) / n_a
+    for e in ok:
+        e.s2, e.statistic = s2, e.sum_b2 / e.dof_b / s2
+        e.threshold = _f_quantile(level, e.dof_b, n_a)
+        e.tau2 = e.sum_b2 / e.dof_b - s2 if e.statistic > e.threshold else 0.0
+    lam = np.array([e.statistic for e in ok])
+    v = np.array([2.0 / e.dof_b + 2.0 / n_a for e in ok])
+    mu = math.log(sum(e.sum_b2 for e in ok) / sum(e.dof_b for e in ok) / s2)
+    omega2 = max(0.0, float(np.mean((np.log(np.maximum(lam, 1e-300)) - mu) ** 2 - v)))
+    for e in ok:
         if e.tau2 > 0:
-            lk, vk = math.log(e.statistic), 2.0 / e.dof_b + 2.0 / e.kept
+            lk, vk = math.log(e.statistic), 2.0 / e.dof_b + 2.0 / n_a
             post = mu if omega2 == 0 else (lk / vk + mu / omega2) / (1.0 / vk + 1.0 / omega2)
-            e.tau2 = max(0.0, e.s2 * (math.exp(post) - 1.0))
+            e.tau2 = max(0.0, s2 * (math.exp(post) - 1.0))
     return ests

@@ -7,6 +7,7 @@ from fhgraph.geometry import project
 from fhgraph.geometry.relief import (
     estimate_relief,
     estimate_reliefs,
+    plane_relief_parts,
     relief_components,
     relief_directions,
     relief_whitening,
@@ -41,6 +42,20 @@ def test_relief_directions_do_not_depend_on_which_view_is_called_1():
     Hi = np.linalg.inv(sc.H[0])
     b21, _ = relief_components(HomographyTerm(x2, x1).residuals(Hi), relief_directions(sc.F.T, Hi, x2, x1))
     np.testing.assert_allclose(np.abs(b21), np.abs(b12), rtol=2e-2)
+
+
+def test_plane_relief_parts_are_the_residuals_and_directions_of_each_plane():
+    """All planes in one pass, each point under its own H: the same rows and directions (up to the
+    arbitrary sign of u) as HomographyTerm.residuals and relief_directions plane by plane."""
+    sc = simulate(3, sigma=1.0, relief=0.5, rng=7)
+    m = sc.labels >= 0
+    r, u = plane_relief_parts(sc.F, np.array([sc.H[k] for k in range(3)])[sc.labels[m]], sc.x1[m], sc.x2[m])
+    for k in range(3):
+        on = sc.labels[m] == k
+        x1, x2 = plane_points(sc, k)
+        np.testing.assert_allclose(r[:, on], HomographyTerm(x1, x2).residuals(sc.H[k]), rtol=1e-10, atol=1e-12)
+        uk = relief_directions(sc.F, sc.H[k], x1, x2)
+        np.testing.assert_allclose(np.abs(np.sum(u[on] * uk, axis=1)), 1.0, atol=1e-10)
 
 
 def test_whitening_is_the_inverse_square_root_of_the_relief_covariance(rng):
@@ -120,6 +135,42 @@ def test_shrinkage_keeps_flat_planes_flat_and_pulls_rough_ones_together(rng):
     pooled = np.log(sum(e.sum_b2 for e in alone) / sum(e.dof_b for e in alone)
                     / (sum(e.sum_a2 for e in alone) / sum(e.kept for e in alone)))
     assert np.all(np.abs(ratio(shrunk) - pooled) <= np.abs(ratio(alone) - pooled) + 1e-12)  # toward the pool
+
+
+def _gaussian_plane(rng, n, tau=0.0, sigma=1.0):
+    """(2, n) residual rows with along variance sigma^2 + tau^2 and across sigma^2 (nothing fitted)."""
+    u = rng.normal(size=(n, 2))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    b = rng.normal(scale=np.hypot(sigma, tau), size=n)
+    a = rng.normal(scale=sigma, size=n)
+    return np.array([u[:, 0] * b - u[:, 1] * a, u[:, 1] * b + u[:, 0] * a]), u
+
+
+def test_pooled_noise_keeps_small_flat_planes_flat_at_the_level(rng):
+    """Four flat planes of 8 points per pair: each is called rough in about 1% of pairs at level 0.99
+    (its along variance against the pair's pooled across variance, F(8, 32)); at most 2% of 2400."""
+    rough = []
+    for _ in range(600):
+        planes = [_gaussian_plane(rng, 8) for _ in range(4)]
+        rough += [e.tau2 > 0 for e in estimate_reliefs(*zip(*planes), 0.99, fitted=0)]
+    assert np.mean(rough) <= 0.02
+
+
+def test_pooled_noise_does_not_call_a_plane_rough_for_its_own_small_across_scale(rng):
+    """A flat plane of 8 points whose across components happen to be small (a third of the noise)
+    is rough against its own across scale but flat against the pair's; relief of 2 sigma on a plane
+    of 8 is still found."""
+    planes = [_gaussian_plane(rng, 30) for _ in range(3)]
+    r, u = _gaussian_plane(rng, 8)
+    b, a = relief_components(r, u)
+    a = a / np.sqrt(np.mean(a * a)) / 3.0
+    b = b / np.sqrt(np.mean(b * b))  # along variance exactly the noise's
+    small = np.array([u[:, 0] * b - u[:, 1] * a, u[:, 1] * b + u[:, 0] * a])
+    assert estimate_relief(small, u, 0.99, fitted=0).tau2 > 0
+    assert estimate_reliefs(*zip(*planes, (small, u)), 0.99, fitted=0)[-1].tau2 == 0
+    found = [estimate_reliefs(*zip(*[_gaussian_plane(rng, 30) for _ in range(3)], _gaussian_plane(rng, 8, 2.0)),
+                              0.99, fitted=0)[-1].tau2 > 0 for _ in range(200)]
+    assert np.mean(found) >= 0.7
 
 
 def test_displace_relief_gives_the_requested_rms_sampson_distance():
