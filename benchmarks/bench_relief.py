@@ -10,7 +10,7 @@
    homography (one per plane). Medians, the ratios of the medians RELIEF / LM and RELIEF / SIMU with
    95% paired bootstrap intervals (trials resampled), and the share of planes whose tau_k stayed 0
    (at tau = 0: the flat planes called flat).
-2. **Covariance under relief.** For ``--mc-scenes`` scenes of 2 planes with relief tau = sigma and 2 sigma,
+2. **Covariance under relief.** For ``--mc-scenes`` scenes of 2 planes with relief tau = 0, sigma and 2 sigma,
    ``--draws`` draws of fresh relief and noise around one fixed geometry
    (:func:`fhgraph.simulate.displace_relief`, then noise), also with the true relief given instead of
    estimated (``relief=2.0``); RELIEF's predicted covariances against
@@ -21,7 +21,9 @@
 3. **Real sequences.** The Corridor and the development sequences (``../shared/data/`` or
    ``--data``): the plane labels of ``fhgraph sequence`` (3D RANSAC, verified) for every pair; the
    mean Zhang distance of F to the cameras' F and the median eq. (17) of the H on the
-   camera-consistent points, for SIMU, LM and RELIEF on the same labels in the same run.
+   camera-consistent points, for SIMU, LM and RELIEF on the same labels in the same run; the ratios of
+   the means with paired bootstrap intervals over the pairs; and the joint estimate given each plane's
+   relief as measured on the sequence's 3D points (a diagnostic).
 4. **Speed.** RELIEF against SIMU on 400 matches (3 planes), flat and with tau = sigma, interleaved.
 
 Results: ``benchmarks/results/relief.md`` and ``relief.json``. Run from the repository root::
@@ -52,6 +54,7 @@ import fhgraph  # noqa: E402
 from fhgraph.datasets import corridor, load_vgg  # noqa: E402
 from fhgraph.evaluation import EvaluationOptions, evaluate_sequence  # noqa: E402
 from fhgraph.geometry import fundamental_from_cameras, left_null_vector, project  # noqa: E402
+from fhgraph.geometry.sampson import sampson_H  # noqa: E402
 from fhgraph.metrics import epipolar_error, transfer_error, zhang_distance  # noqa: E402
 from fhgraph.simulate import displace_relief, simulate  # noqa: E402
 
@@ -155,6 +158,22 @@ def covariance(mc_scenes: int, draws: int, seed: int, tau: float = 1.0, known: b
                 "dim": {"F": 7, "e2": 2, "transfer": 2}[q], "scenes": len(acc[q])} for q in acc}
 
 
+BOOTSTRAP = 10000
+
+
+def _oracle_relief(y1: np.ndarray, y2: np.ndarray, lab: np.ndarray) -> dict:
+    """Each plane's relief from the sequence's 3D points: the RMS Sampson distance (15) of their
+    projections to their own best homography (n / (n - 4) for its 8 parameters). A diagnostic, not an
+    oracle of the truth: the 3D points are a reconstruction, so their scatter about a plane includes its
+    triangulation noise (an upper bound of the physical relief)."""
+    out = {}
+    for k in sorted(set(lab[lab >= 0].tolist())):
+        m = lab == k
+        H = fhgraph.estimate_homography(y1[m], y2[m]).H
+        out[k] = float(np.sqrt(np.sum(sampson_H(H, y1[m], y2[m])) / max(m.sum() - 4, 1)))
+    return out
+
+
 def real(data: Path, samples: int) -> dict:
     out = {}
     for name, size in SEQUENCES.items():
@@ -163,7 +182,7 @@ def real(data: Path, samples: int) -> dict:
         image_size = tuple(doc["image_size"])
         d = {m: [] for m in METHODS}
         h = {m: [] for m in METHODS}
-        taus = []
+        taus, oracle = [], []
         for rec in doc["pairs"]:
             i, j = rec["views"]
             x1, x2, rows = seq.pair(i, j)
@@ -177,7 +196,15 @@ def real(data: Path, samples: int) -> dict:
                 h[m] += [transfer_error(H, y1[lab == k], y2[lab == k]) for k, H in r.H.items()]
                 if m == "RELIEF":
                     taus += list(r.relief.values())
+            r = fhgraph.estimate(x1, x2, lab, sigma=EvaluationOptions().sigma, relief=_oracle_relief(y1, y2, lab))
+            oracle.append(zhang_distance(r.F, Fc, image_size, samples=samples, rng=0))
+        boot = np.random.default_rng(0).integers(0, len(d["SIMU"]), size=(BOOTSTRAP, len(d["SIMU"])))
+        D = {m: np.array(v) for m, v in d.items()}
+        ratio = {f"RELIEF/{m}": [float(D["RELIEF"].mean() / D[m].mean()),
+                                 *np.quantile(D["RELIEF"][boot].mean(1) / D[m][boot].mean(1), [0.025, 0.975]).tolist(),
+                                 float(np.median(D["RELIEF"] / D[m]))] for m in ("SIMU", "LM")}
         out[name] = {"pairs": len(doc["pairs"]), "distance_mean": {m: float(np.mean(v)) for m, v in d.items()},
+                     "distance": d, "ratio_of_means": ratio, "oracle_mean": float(np.mean(oracle)),
                      "h_median": {m: float(np.median(v)) for m, v in h.items()},
                      "planes": len(taus), "planes_with_relief": int(np.sum(np.array(taus) > 0)),
                      "relief_median_px": float(np.median([t for t in taus if t > 0])) if any(taus) else 0.0}
@@ -225,8 +252,9 @@ def markdown(res: dict, args, seconds: float) -> str:
             L.append(f"| {t} | {q} | {c[q]['trace_ratio']:.3f} | {c[q]['nees']:.3f} | {c[q]['dim']} | "
                      f"{c[q]['scenes']} |")
     L += ["", "\"given\": the estimate with the true relief (``relief=2.0``) instead of ``\"estimate\"``: the model's "
-          "covariance itself; the gap to the estimated rows is the uncertainty of each draw's tau_k (20 points "
-          "per plane), which the first-order covariance does not carry."]
+          "covariance itself. With ``\"estimate\"``, a plane called flat adds its along variance beyond the noise to "
+          "the covariance (the sandwich term of `fhgraph.uncertainty`): at tau = sigma most rough planes of 20 points "
+          "are called flat, and the plain model's transfer NEES was 2.6."]
     L += ["", "## 3. Real sequences (labels of `fhgraph sequence`, sigma 0.5 px; mean Zhang distance to the cameras' "
           "F; median eq. (17) of H on the camera-consistent points)", "",
           "| sequence | pairs | F: SIMU | LM | RELIEF | H: SIMU | LM | RELIEF | planes with relief | median tau_k px |",
@@ -236,6 +264,16 @@ def markdown(res: dict, args, seconds: float) -> str:
         L.append(f"| {name} | {r['pairs']} | {d['SIMU']:.4f} | {d['LM']:.4f} | {d['RELIEF']:.4f} | {h['SIMU']:.4f} | "
                  f"{h['LM']:.4f} | {h['RELIEF']:.4f} | {r['planes_with_relief']} of {r['planes']} | "
                  f"{r['relief_median_px']:.3f} |")
+    L += ["", "Per sequence, over its pairs: the ratio of the mean F distances with a 95% paired bootstrap interval "
+          "(pairs resampled), the median of the per-pair ratios, and the joint estimate with each plane's relief "
+          "measured on the sequence's 3D points (`_oracle_relief`: projections against their own best homography; "
+          "the points are a reconstruction, so this includes triangulation noise).", "",
+          "| sequence | RELIEF/SIMU [95%] | median per pair | RELIEF/LM [95%] | median per pair | F: 3D-point relief |",
+          "|---|---|---:|---|---:|---:|"]
+    for name, r in res["real"].items():
+        a, b = r["ratio_of_means"]["RELIEF/SIMU"], r["ratio_of_means"]["RELIEF/LM"]
+        L.append(f"| {name} | {a[0]:.3f} [{a[1]:.3f}, {a[2]:.3f}] | {a[3]:.3f} | {b[0]:.3f} [{b[1]:.3f}, {b[2]:.3f}] | "
+                 f"{b[3]:.3f} | {r['oracle_mean']:.4f} |")
     L += ["", "## 4. Speed (400 matches, 3 planes; medians of interleaved runs)", "", "| scenes | SIMU ms | RELIEF ms | ratio |",
           "|---|---:|---:|---:|"]
     for k, v in res["speed"].items():
@@ -260,7 +298,8 @@ def main(argv=None) -> dict:
     t0 = time.time()
     res = {"simulation": simulation(args.scenes, args.seed)}
     print("covariance ...", flush=True)
-    res["covariance"] = {f"tau={t:g} sigma": covariance(args.mc_scenes, args.draws, args.seed, t) for t in (1.0, 2.0)}
+    res["covariance"] = {f"tau={t:g} sigma": covariance(args.mc_scenes, args.draws, args.seed, t)
+                         for t in (0.0, 1.0, 2.0)}
     res["covariance"]["tau=2 sigma, given"] = covariance(args.mc_scenes, args.draws, args.seed, 2.0, known=True)
     print(res["covariance"], flush=True)
     res["real"] = {} if args.quick else real(args.data, args.samples)

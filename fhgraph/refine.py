@@ -331,6 +331,7 @@ class _Refined:
     history: list  # GTSAM errors of every run, initial first
     sigma: float  # pixels
     relief: dict  # plane id -> tau_k px (joint models), {} otherwise
+    unmodelled: dict  # plane position -> along variance left out of the model (normalized frame; relief="estimate")
 
 
 def _weights(problem: PairProblem, values, robust: RobustLoss) -> dict:
@@ -382,7 +383,7 @@ def _irls(problem: PairProblem, out: SolveOutput, robust: RobustLoss, options) -
 
 
 def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs,
-            finish: bool = False) -> tuple[PairProblem, SolveOutput, int, dict]:
+            finish: bool = False) -> tuple[PairProblem, SolveOutput, int, dict, dict]:
     """Plane relief (:mod:`fhgraph.geometry.relief`): each plane's residual rows whitened by
     I - c_k u u^T along its relief directions u, re-estimated at each solution ("estimate": tau_k by
     variance components at RELIEF_LEVEL against the pair's pooled noise, shrunk across its planes; a number: tau_k given,
@@ -390,7 +391,9 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs,
     again, until every plane's whitening changes by less than _RELIEF_SETTLED (strength c_k and the
     turn of its directions; the along weights by less than 2%) or _RELIEF_ROUNDS solves. ``finish``:
     ``out`` stopped at _RELIEF_START_TOLERANCE; when no plane has relief it is solved on to the
-    caller's tolerance (every other round already is)."""
+    caller's tolerance (every other round already is). Also returns, for relief="estimate", each
+    plane called flat's along variance beyond the noise (the moment estimate, 0 if below it; normalized
+    frame): what the estimate's covariance adds (:class:`fhgraph.uncertainty.Solution`)."""
     data, s = problem.data, problem.frame.s
     masks = data.masks()[1]
     rows = [np.flatnonzero(m) for m in masks]  # the planes' points, in position order
@@ -429,7 +432,11 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs,
         applied, strength, dirs = taus, new, {k: us[k] for k in new}
         out = solve(problem.graph(), out.values, c.options)
         its += out.iterations
-    return problem, out, its, applied
+    unmodelled = {}
+    if c.relief == "estimate":  # planes called flat: their along variance beyond the noise, for the covariance
+        unmodelled = {k: max(0.0, e.sum_b2 / e.dof_b - e.s2) for k, e in enumerate(ests)
+                      if k not in strength and e.dof_b > 0}
+    return problem, out, its, applied, unmodelled
 
 
 #: robust losses that give far points weight 0 (Tukey) start from the converged Huber fit at the same
@@ -477,8 +484,9 @@ def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
         if out.status is not Status.NO_PROGRESS and _few_inliers(problem, out.values, robust, c.ids):
             out = replace(out, status=Status.FEW_INLIERS)
     relief = {pid: 0.0 for pid in c.ids} if not problem.model.independent else {}
+    unmodelled = {}
     if c.relief is not None:
-        problem, out, its, relief = _relief(problem, out, c, finish=loose)
+        problem, out, its, relief, unmodelled = _relief(problem, out, c, finish=loose)
         iterations += its
     sigma = c.sigma
     if sigma == "estimate":
@@ -490,7 +498,7 @@ def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
         if c.priors:  # the balance of data and priors depends on sigma: solve again from here
             out = solve(problem.graph(), out.values, c.options)
             iterations += out.iterations
-    return _Refined(problem, out, iterations, history, sigma, relief)
+    return _Refined(problem, out, iterations, history, sigma, relief, unmodelled)
 
 
 # -- 4. result ---------------------------------------------------------------------------------------
@@ -522,7 +530,7 @@ def _result(c: _Inputs, params0: dict, ref: _Refined) -> TwoViewResult:
         status=out.status, iterations=ref.iterations, initial_cost=initial_cost, final_cost=final_cost,
         cost_history=[2.0 * e * sigma_used**2 for e in ref.history], method=problem.model.method,
         parameterization=problem.model.parameterization, sigma=ref.sigma, prior_cost=prior_cost,
-        robust_cost=robust_cost, relief=ref.relief, _state=Solution(problem, final))
+        robust_cost=robust_cost, relief=ref.relief, _state=Solution(problem, final, unmodelled=ref.unmodelled))
 
 
 def _linear_result(c: _Inputs, F, Hs) -> TwoViewResult:

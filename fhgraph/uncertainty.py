@@ -18,6 +18,16 @@ vbar_k -> vbar_k + eta), fixed by one prior row per freedom (the model's ``gauge
 what users see - F, H_k, e2 and transferred points - do not depend on that choice (tests show it);
 those of the raw variables do. Everything is first order (the Cramer-Rao / KCR bound of the Sampson
 model at the estimate), scaled by the result's sigma in pixels.
+
+Planes called flat under ``relief="estimate"``. A plane whose relief test did not call it rough is
+fitted with the paper's model (tau_k = 0), but its along components may still carry relief below the
+test's reach (at tau = sigma and 20 points, 60-75% of simulated rough planes are called flat). The
+covariance then adds what that does to the estimate (the sandwich form for a misweighted fit):
+with P the covariance above, A_i the whitened Jacobian rows of plane point i and dS_i the covariance
+of its whitened residual rows beyond the model's, Cov = P + P (sum_i A_i^T dS_i A_i) P, where
+dS_i = t_k^2 / sigma_k^2 (M_i u_i)(M_i u_i)^T, u_i the point's relief direction, M_i its weights, and
+t_k^2 the plane's along variance beyond its noise (the moment estimate, 0 when below it). A plane
+fitted with relief and every ``relief=0.0`` estimate are unchanged.
 """
 
 from __future__ import annotations
@@ -47,10 +57,12 @@ class Solution:
     covariance queries of a result; ``gtsam.Marginals`` is built at the first query and kept (it is
     not pickled: results travel through process pools)."""
 
-    def __init__(self, problem, params: dict, linked=None):
+    def __init__(self, problem, params: dict, linked=None, unmodelled=None):
         self.problem = problem
         self.params = params
         self.linked = linked
+        # plane position -> along variance of the plane beyond the model's (normalized frame; see the module doc)
+        self.unmodelled = {k: float(v) for k, v in (unmodelled or {}).items() if v > 0}
         self._marginals = None
 
     def __getstate__(self):
@@ -89,7 +101,38 @@ class Solution:
         m, _ = self.marginals(gauge_direction)
         var = self.variables()
         jm = m.jointMarginalCovariance(gtsam.KeyVector([k for _, k, _ in var]))
-        return np.block([[jm.at(a, b) for _, b, _ in var] for _, a, _ in var])
+        P = np.block([[jm.at(a, b) for _, b, _ in var] for _, a, _ in var])
+        if self.unmodelled and self.linked is None:
+            P = P + P @ self._unmodelled_information() @ P
+            P = 0.5 * (P + P.T)
+        return P
+
+    def _unmodelled_information(self) -> np.ndarray:
+        """sum_i A_i^T dS_i A_i over the points of the planes in ``unmodelled`` (module docstring),
+        in the documented variable order."""
+        from .geometry.relief import plane_relief_parts
+        from .geometry.sampson import HomographyTerm
+
+        problem = self.problem
+        out_F, out_H = self._model_jacobians()
+        masks = problem.data.masks()[1]
+        B = 0.0
+        for k, t2 in self.unmodelled.items():
+            Hn, dH = out_H[k]
+            x1, x2 = problem.data.x1[masks[k]], problem.data.x2[masks[k]]
+            _, J = HomographyTerm(x1, x2, precompute=False).linearize(Hn)  # (2, 9, N): d r / d vec(H)
+            _, u = plane_relief_parts(out_F[0], np.broadcast_to(Hn, (len(x1), 3, 3)), x1, x2)
+            M = problem.noise.point_matrices(k, len(x1))
+            if M is None:
+                g = u
+            elif M.ndim == 1:
+                g = u * (M * M)[:, None]
+            else:
+                g = np.einsum("iba,ibc,ic->ia", M, M, u)  # M_i^T M_i u_i
+            c = np.einsum("ai,aki->ik", g.T, J) @ dH  # (N, p): J_i^T M_i^T M_i u_i, in the variables
+            sigma = problem.noise.sigma_of(k)
+            B = B + (t2 / sigma**4) * (c.T @ c)
+        return B
 
     def _model_jacobians(self):
         """Normalized-frame (F_n, d vec / d theta) or None, and [(H_n, d vec / d theta)] of each plane."""

@@ -14,7 +14,7 @@ def test_quick_run_writes_every_section(tmp_path):
     res = mod.main(["--quick", "--out", str(tmp_path)])
     doc = json.loads((tmp_path / "relief.json").read_text())
     assert len(doc["simulation"]) == len(mod.N_PLANES) * len(mod.TAUS)
-    assert set(doc["covariance"]) == {"tau=1 sigma", "tau=2 sigma", "tau=2 sigma, given"}
+    assert set(doc["covariance"]) == {"tau=0 sigma", "tau=1 sigma", "tau=2 sigma", "tau=2 sigma, given"}
     md = (tmp_path / "relief.md").read_text()
     for heading in ("## 1. Simulation", "## 2. Covariance", "## 4. Speed"):
         assert heading in md

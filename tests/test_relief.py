@@ -129,3 +129,64 @@ def test_relief_in_a_viewgraph_and_the_calibrated_model():
     K = np.diag([abs(K[0, 0]), abs(K[1, 1]), 1.0]) if K[2, 2] else np.eye(3)
     rc = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5, relief="estimate", K=K)
     assert rc.R is not None and any(t > 0 for t in rc.relief.values())
+
+
+def _flat_called_rough_plane():
+    """A scene whose plane 0 has relief below the test's reach: called flat, along variance above the noise."""
+    for seed in range(200):
+        sc = simulate(2, sigma=0.5, relief=0.35, rng=300 + seed)
+        r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5, relief="estimate")
+        sol = r._solution()
+        if r.relief[0] == 0 and sol.unmodelled.get(0, 0) > 0:
+            return sc, r, sol
+    raise AssertionError("no scene with a plane called flat above its noise")
+
+
+def test_covariance_adds_the_along_variance_of_planes_called_flat_as_gtsam_linearizes_them():
+    """The sandwich term of a plane called flat (fhgraph.uncertainty's module docstring) from GTSAM's own
+    whitened Jacobian of that plane's factor: sum_i A_i^T (t^2 / sigma^2) u_i u_i^T A_i, rows i and N + i of
+    point i; and the covariance grows by P B P, nothing elsewhere."""
+    import gtsam
+    from fhgraph.geometry.relief import plane_relief_parts
+
+    sc, r, sol = _flat_called_rough_plane()
+    problem = sol.problem
+    values = problem.values(sol.params)
+    offsets, o = {}, 0
+    for _, key, d in sol.variables():
+        offsets[key] = (o, d)
+        o += d
+    g = problem.graph(with_priors=False)
+    Fn, Hn = problem.FH(sol.params)
+    B = np.zeros((o, o))
+    for k, t2 in sol.unmodelled.items():
+        v_key = dict((name, key) for name, key, _ in sol.variables())[f"v[{k}]"]
+        (plane_factor,) = [g.at(i) for i in range(g.size()) if v_key in g.at(i).keys()]
+        A, _ = plane_factor.linearize(values).jacobian()
+        n = A.shape[0] // 2
+        cols = np.concatenate([np.arange(offsets[key][0], offsets[key][0] + offsets[key][1])
+                               for key in plane_factor.keys()])
+        m = problem.data.masks()[1][k]
+        _, u = plane_relief_parts(Fn, np.broadcast_to(Hn[k], (n, 3, 3)), problem.data.x1[m], problem.data.x2[m])
+        sigma = problem.noise.sigma_of(k)
+        for i in range(n):
+            a = A[[i, n + i]].T @ u[i]
+            B[np.ix_(cols, cols)] += (t2 / sigma**2) * np.outer(a, a)
+    np.testing.assert_allclose(sol._unmodelled_information(), B, rtol=1e-6, atol=1e-9 * np.abs(B).max())
+    plain = gtsam.Marginals(problem.graph(), values)
+    var = sol.variables()
+    jm = plain.jointMarginalCovariance(gtsam.KeyVector([k for _, k, _ in var]))
+    P = np.block([[jm.at(a, b) for _, b, _ in var] for _, a, _ in var])
+    np.testing.assert_allclose(sol.parameter_covariance(), P + P @ B @ P, rtol=1e-6, atol=1e-12 * np.abs(P).max())
+    assert np.trace(r.covariance_transfer(0, sc.x1_true[sc.labels == 0]).sum(0)) > 0
+
+
+def test_planes_fitted_with_relief_or_without_the_estimate_get_the_plain_covariance():
+    sc = simulate(2, sigma=0.5, relief=0.0, rng=3)
+    a = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5)
+    assert a._solution().unmodelled == {}
+    b = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5, relief=0.4)  # given: modelled, nothing added
+    assert b._solution().unmodelled == {}
+    rough = simulate(2, sigma=0.5, relief=2.0, points_per_plane=40, rng=4)
+    c = fhgraph.estimate(rough.x1, rough.x2, rough.labels, sigma=0.5, relief="estimate")
+    assert all(t > 0 for t in c.relief.values()) and c._solution().unmodelled == {}
