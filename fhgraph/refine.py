@@ -58,8 +58,10 @@ PARAMETERIZATIONS = ("reduced", "full")
 RELIEF_LEVEL = 0.99
 _RELIEF_ROUNDS = 4
 _RELIEF_SETTLED = 0.02
-#: the relative tolerance of the first (flat) solve that only feeds the first relief estimate
-_RELIEF_START_TOLERANCE = 1e-4
+#: the iterations of the first (flat) solve, which only feeds the first relief estimate (from the
+#: linear start, one LM step leaves the cost within about 1e-5 of its minimum on simulated scenes;
+#: the relief is re-estimated at every converged solve until it settles)
+_RELIEF_START_ITERATIONS = 1
 
 #: a solve that takes more iterations than this is restarted from its end (see _refine), at most
 #: _MAX_RESTARTS times; well-conditioned problems take 3-6 iterations
@@ -386,14 +388,15 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs,
             finish: bool = False) -> tuple[PairProblem, SolveOutput, int, dict, dict]:
     """Plane relief (:mod:`fhgraph.geometry.relief`): each plane's residual rows whitened by
     I - c_k u u^T along its relief directions u, re-estimated at each solution ("estimate": tau_k by
-    variance components at RELIEF_LEVEL against the pair's pooled noise, shrunk across its planes; a number: tau_k given,
-    against the noise sigma or, with sigma="estimate", the pair's pooled across scale) and solved
-    again, until every plane's whitening changes by less than _RELIEF_SETTLED (strength c_k and the
-    turn of its directions; the along weights by less than 2%) or _RELIEF_ROUNDS solves. ``finish``:
-    ``out`` stopped at _RELIEF_START_TOLERANCE; when no plane has relief it is solved on to the
-    caller's tolerance (every other round already is). Also returns, for relief="estimate", each
-    plane called flat's along variance beyond the noise (the moment estimate, 0 if below it; normalized
-    frame): what the estimate's covariance adds (:class:`fhgraph.uncertainty.Solution`)."""
+    variance components at RELIEF_LEVEL against the pair's pooled noise, shrunk across its planes; a
+    number: tau_k given, against the noise sigma or, with sigma="estimate", the pair's pooled across
+    scale) and solved again, until every plane's whitening changes by less than _RELIEF_SETTLED
+    (strength c_k and the turn of its directions; the along weights by less than 2%) or _RELIEF_ROUNDS
+    solves. ``finish``: ``out`` stopped after _RELIEF_START_ITERATIONS; when no plane has relief it is
+    solved on to the caller's tolerance (every other round already is). Also returns, for
+    relief="estimate", each plane called flat's along variance beyond the noise (the moment estimate, 0
+    if below it; normalized frame): what the estimate's covariance adds
+    (:class:`fhgraph.uncertainty.Solution`)."""
     data, s = problem.data, problem.frame.s
     masks = data.masks()[1]
     rows = [np.flatnonzero(m) for m in masks]  # the planes' points, in position order
@@ -422,16 +425,16 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs,
                 abs(new[k] - strength[k]) + new[k] * np.abs(us[k][:, 0] * dirs[k][:, 1] - us[k][:, 1] * dirs[k][:, 0]).max()
                 < _RELIEF_SETTLED for k in new):
             if finish and not strength:  # flat everywhere: the paper's model, finished from the loose solve
-                out = solve(problem.graph(), out.values, c.options)
-                its += out.iterations
+                problem, out, n, _ = _solve_with_restarts(problem, out.values, c.options)
+                its += n
             break  # settled
         if round_ == _RELIEF_ROUNDS:
             break
         W = {k: relief_whitening(us[k], ratios[k]) for k in new}
         problem = problem.replace(noise=problem.noise.with_whitening(W))
         applied, strength, dirs = taus, new, {k: us[k] for k in new}
-        out = solve(problem.graph(), out.values, c.options)
-        its += out.iterations
+        problem, out, n, _ = _solve_with_restarts(problem, out.values, c.options)
+        its += n
     unmodelled = {}
     if c.relief == "estimate":  # planes called flat: their along variance beyond the noise, for the covariance
         unmodelled = {k: max(0.0, e.sum_b2 / e.dof_b - e.s2) for k, e in enumerate(ests)
@@ -474,8 +477,8 @@ def _refine(problem: PairProblem, params0: dict, c: _Inputs) -> _Refined:
         problem = problem.replace(noise=problem.noise.reweighted(_weights(problem, values0, start)))
     # with relief and no robust loss, the first solve only has to be close enough for the relief
     # estimate (_relief finishes it at the caller's tolerance)
-    loose = c.relief is not None and robust is None and c.options.relative_tolerance < _RELIEF_START_TOLERANCE
-    first = replace(c.options, relative_tolerance=_RELIEF_START_TOLERANCE) if loose else c.options
+    loose = c.relief is not None and robust is None and c.options.max_iterations > _RELIEF_START_ITERATIONS
+    first = replace(c.options, max_iterations=_RELIEF_START_ITERATIONS) if loose else c.options
     problem, out, iterations, history = _solve_with_restarts(problem, values0, first)
     if robust is not None:
         for loss in ((start, robust) if start is not robust else (robust,)):

@@ -47,8 +47,10 @@ variance to the trim (divided out), so the test and the estimate stay as they we
 noise. The trim matters on real data: on the Oxford Corridor the along components are heavy-tailed
 (kurtosis 23 over all its planes) while their bulk shows no relief (robust scale ratio along /
 across 0.93); on Wadham and Merton II the bulk itself is wider along (ratio 2.1). Using
-the plane's own across scale s (not the sigma passed by the user) makes the test and the ratio
-tau / s independent of a misstated sigma.
+the across scale s of the data (not the sigma passed by the user) makes the test and the ratio
+tau / s independent of a misstated sigma. For the planes of one view pair
+(:func:`estimate_reliefs`, what ``fhgraph.estimate`` uses) s^2 is pooled over all their across
+components, and each plane's along variance is tested against it: F(n_k - 3, sum_k n_k).
 """
 
 from __future__ import annotations
@@ -60,8 +62,8 @@ import numpy as np
 
 from .sampson import HomographyTerm
 
-__all__ = ["relief_directions", "plane_relief_parts", "relief_components", "relief_whitening", "whitening_strength", "estimate_relief",
-           "estimate_reliefs", "ReliefEstimate"]
+__all__ = ["relief_directions", "plane_relief_parts", "relief_components", "relief_whitening",
+           "whitening_strength", "estimate_relief", "estimate_reliefs", "ReliefEstimate"]
 
 #: the gross-error trim keeps the points within the chi2_2 bound at this level (the level of fhgraph's label
 #: verification), each component by its own robust scale
