@@ -17,11 +17,18 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    its inliers.
 2. Outliers (-2): matches whose Sampson error (14) exceeds sigma_P^2 chi2_1(level) under F. With
    ``planes=False`` F alone is then refined on the matches within sigma^2 chi2_1(level): done.
+   One homography (here for ``planes=False``, after step 3 otherwise): when a single homography
+   holds the matches and fewer than a plane's minimum (below) of the others fit F, that parallax
+   cannot be told from wrong matches, which the freedom of F fits (F = [e2]x H fits any 2 matches
+   off the homography exactly): the matches off it are outliers and, without intrinsics, the
+   homography alone is estimated (``Status.HOMOGRAPHY_ONLY``, F None); with K1, K2 the calibrated
+   estimate of its matches (``Status.ROTATION_ONLY`` or ``PLANAR_AMBIGUOUS``).
 3. Planes among the inliers of a stratified subsample of at most ``max_matches`` matches:
    :func:`fhgraph.detect_planes` (3-point homographies compatible with F, sequential, a-contrario
    test, then the energy labelling, whose cost per plane is multiplied by max(1, n /
    ``AUTO_COST_MATCHES``) for n matches searched), then :func:`fhgraph.verify_labels`; with more
    matches than that, the subsample's planes (refined on it) label every match by the chi2 rule.
+   One plane found with fewer than a plane's minimum of matches off it: one homography (above).
 4. Joint refinement on the inliers (with the caller's robust loss, if any), warm-started.
 5. Re-assignment by model selection, for every match: it is an outlier if its epipolar error
    fails the chi-square test above. Otherwise (``PlaneDetectionOptions.assignment``): "energy", the
@@ -56,6 +63,7 @@ from .errors import DegenerateError
 from .geometry import sampson_F, sampson_H
 from .options import SolverOptions, as_options
 from .detection import (
+    NO_PLANE,
     OUTLIER,
     PlaneDetectionOptions,
     assignment_scores,
@@ -70,8 +78,8 @@ from .detection import (
 from .detection.compatible import dlt_fit
 from .detection.thresholds import chi2_quantile
 from .front_end import refine_F, robust_sigma
-from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_labelled
-from .results import TwoViewResult
+from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_homography, estimate_labelled
+from .results import Status, TwoViewResult
 from .robust import RobustLoss
 from .verify import verify_labels
 
@@ -275,6 +283,11 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         if inl.sum() < 8:
             raise DegenerateError(f"only {int(inl.sum())} matches are within the epipolar bound of sigma = "
                                   f"{sigma:.3g} px; F needs at least 8")
+        onH = _dominant_homography(x1, x2, inl, t_H)
+        if onH is not None and np.sum(inl & ~onH) < min_points:
+            return _one_homography(x1, x2, onH, int(np.sum(inl & ~onH)), t_H, method=method, sigma=sigma,
+                                   parameterization=parameterization, options=options, priors=priors,
+                                   robust=robust, relief=0.0, calib=calib, plane=False)
         if robust is None and method != "linear":  # a wrong match near its epipolar line pulls least squares
             robust = RobustLoss("cauchy", F_ONLY_CAUCHY * sigma)
         r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
@@ -297,6 +310,11 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     checked, _ = verify_labels(x1[use], x2[use], labels[use], sigma=sigma_P, level=level)
     labels = np.full(n, -1)
     labels[use] = checked
+    found_ids = np.unique(checked[checked >= 0])
+    if len(found_ids) == 1 and np.sum(checked == NO_PLANE) < _min_support(n_sub):
+        return _one_homography(x1, x2, use & (labels == found_ids[0]), int(np.sum(checked == NO_PLANE)), t_H,
+                               method=method, sigma=sigma, parameterization=parameterization, options=options,
+                               priors=priors, robust=robust, relief=relief, calib=calib)
     graph = None
     if rule == "energy":
         graph = neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
@@ -368,6 +386,52 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
             except DegenerateError:
                 pass
     return _full_result(best, x1, x2, np.where(use, labels, OUTLIER), use)
+
+
+def _dominant_homography(x1, x2, inl, t_H):
+    """The matches (all N) within the homography test t_H (pixels^2) of the homography of most of the
+    F inliers ``inl`` (OpenCV RANSAC, refitted by DLT on its inliers), or None."""
+    import cv2
+
+    if inl.sum() < 8:
+        return None
+    H, _ = cv2.findHomography(x1[inl], x2[inl], cv2.RANSAC, float(np.sqrt(t_H)), maxIters=2000, confidence=0.999)
+    if H is None:
+        return None
+    on = inl & (sampson_H(H, x1, x2) < t_H)
+    if on.sum() < 8:
+        return None
+    return sampson_H(dlt_fit(x1[on], x2[on]), x1, x2) < t_H
+
+
+def _one_homography(x1, x2, on, n_off, t_H, *, method, sigma, parameterization, options, priors, robust, relief, calib,
+                    plane=True):
+    """One homography holds the matches ``on`` and fewer matches than a plane needs (``n_off``) lie off
+    it within the epipolar bound: parallax that scarce cannot be told from wrong matches, which the
+    freedom of F fits (F = [e2]x H fits any 2 matches off the homography exactly). Without intrinsics:
+    the homography alone (Status.HOMOGRAPHY_ONLY, F None). With K1, K2: the calibrated estimate of the
+    homography's matches: a pure rotation (Status.ROTATION_ONLY) or one plane (Status.PLANAR_AMBIGUOUS).
+    The matches off the homography are outliers (-2) either way."""
+    H = dlt_fit(x1[on], x2[on])
+    on = sampson_H(H, x1, x2) < t_H
+    if calib.get("K1") is None:
+        if priors or robust is not None:
+            raise DegenerateError(f"{int(on.sum())} of {len(x1)} matches fit one homography and only {n_off} other(s) "
+                                  "the epipolar geometry: F is not determined (a planar scene or a pure rotation), "
+                                  "so the priors or the robust loss of an F estimate do not apply; use "
+                                  "fhgraph.estimate_homography on the homography's matches")
+        h = estimate_homography(x1[on], x2[on], method="linear" if method == "linear" else "lm",
+                                sigma=sigma, initial=H, options=options)
+        residuals = np.sqrt(sampson_H(h.H, x1, x2))
+        return TwoViewResult(
+            F=None, H={0: h.H}, e2=None, labels=np.where(on, 0, OUTLIER), inliers=on, residuals=residuals,
+            status=Status.HOMOGRAPHY_ONLY, iterations=h.iterations, initial_cost=h.initial_cost,
+            final_cost=h.final_cost, cost_history=list(h.cost_history), method=method,
+            parameterization=parameterization, sigma=h.sigma, _state=h._state)
+    labels = np.where(on, 0 if plane else NO_PLANE, OUTLIER)
+    r = estimate_labelled(x1[on], x2[on], labels[on], method=method, sigma=sigma, parameterization=parameterization,
+                          options=options, priors=priors, robust=robust, relief=relief, **calib)
+    return _rotation_auto(r, x1, x2, labels, on, calib) if r.F is None else _full_result(r, x1, x2, labels, on)
 
 
 def _full_result(r, x1, x2, labels, inliers):

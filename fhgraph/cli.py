@@ -311,12 +311,13 @@ def _result_doc(r, covariance: bool = False) -> dict:
     doc = r.to_dict()
     doc["outliers"] = int((~r.inliers).sum())
     if covariance:
-        doc["covariance_F"] = r.covariance_F().tolist()
         doc["covariance_H"] = {str(k): r.covariance_H(k).tolist() for k in r.H}
-        try:
-            doc["covariance_e2"] = r.covariance_e2().tolist()
-        except ValueError:
-            doc["covariance_e2_homogeneous"] = r.covariance_e2(homogeneous=True).tolist()
+        if r.F is not None:  # none for a homography alone or a pure rotation
+            doc["covariance_F"] = r.covariance_F().tolist()
+            try:
+                doc["covariance_e2"] = r.covariance_e2().tolist()
+            except ValueError:
+                doc["covariance_e2_homogeneous"] = r.covariance_e2(homogeneous=True).tolist()
     return doc
 
 

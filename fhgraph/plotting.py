@@ -461,51 +461,54 @@ def plot_matches(result, x1, x2, image1, image2, *, ax=None, n_lines: int = 6, l
         ax.scatter(pts[:, 0], pts[:, 1], s=30, marker="X", c="black", edgecolors="white", linewidths=0.7, zorder=3,
                    gid=GID_OUTLIER, label=f"outlier ({int(out.sum())})")
 
-    F = np.asarray(result.F, dtype=float)
-    pool = np.flatnonzero(labels >= 0) if np.any(labels >= 0) else np.flatnonzero(inliers)
-    chosen = np.sort(rng.choice(pool, size=min(int(n_lines), len(pool)), replace=False)) if len(pool) else []
-    box1 = (-0.5, w1 - 0.5, -0.5, h1 - 0.5)
-    box2 = (-0.5, w2 - 0.5, -0.5, h2 - 0.5)
-    first = True
-    for idx in chosen:
-        k = labels[idx]
-        col = plane_style(ids.index(k))[0] if k >= 0 else "white"
-        for l, box, off_x in ((F.T @ np.append(x2[idx], 1.0), box1, 0.0), (F @ np.append(x1[idx], 1.0), box2, w1)):
-            seg = _clip_line(l, box)
-            if seg is None:
-                continue
-            ax.plot([seg[0][0] + off_x, seg[1][0] + off_x], [seg[0][1], seg[1][1]], "--", color=col, lw=1.3,
-                    zorder=2, gid=GID_LINE, path_effects=_outlined(2.6),
-                    label="epipolar lines" if first else None)
-            first = False
-
-    e2 = np.asarray(result.e2, dtype=float)
-    e1 = left_null_vector(F.T)  # F e1 = 0
     drawn_e = False
-    if abs(e1[2]) > 1e-12 and box1[0] <= e1[0] / e1[2] <= box1[1] and box1[2] <= e1[1] / e1[2] <= box1[3]:
-        ax.plot([e1[0] / e1[2]], [e1[1] / e1[2]], marker="+", ms=14, mew=2.5, color="crimson", ls="none", zorder=6,
-                gid=GID_EPIPOLE1, path_effects=_outlined(4.0))
-    if abs(e2[2]) > 1e-12:
-        pe = e2[:2] / e2[2]
-        if box2[0] <= pe[0] <= box2[1] and box2[2] <= pe[1] <= box2[3]:
-            try:
-                ell = confidence_ellipse(pe, result.covariance_e2(), level)
-            except ValueError:  # a linear estimate: no covariance
-                ell = None
-            label = "epipoles" + (f", {level:.0%} ellipse of e2" if ell is not None else "")
-            ax.plot([pe[0] + w1], [pe[1]], marker="+", ms=14, mew=2.5, color="crimson", ls="none", zorder=6,
-                    gid=GID_EPIPOLE, path_effects=_outlined(4.0), label=label)
-            if ell is not None:
-                ring = np.vstack([ell, ell[:1]]) + shift
-                ax.plot(ring[:, 0], ring[:, 1], "-", color="crimson", lw=1.5, zorder=6, gid=GID_ELLIPSE,
-                        path_effects=_outlined(3.0))
-            drawn_e = True
+    if result.F is not None:  # a homography alone or a pure rotation: no epipolar geometry to draw
+        F = np.asarray(result.F, dtype=float)
+        pool = np.flatnonzero(labels >= 0) if np.any(labels >= 0) else np.flatnonzero(inliers)
+        chosen = np.sort(rng.choice(pool, size=min(int(n_lines), len(pool)), replace=False)) if len(pool) else []
+        box1 = (-0.5, w1 - 0.5, -0.5, h1 - 0.5)
+        box2 = (-0.5, w2 - 0.5, -0.5, h2 - 0.5)
+        first = True
+        for idx in chosen:
+            k = labels[idx]
+            col = plane_style(ids.index(k))[0] if k >= 0 else "white"
+            for l, box, off_x in ((F.T @ np.append(x2[idx], 1.0), box1, 0.0), (F @ np.append(x1[idx], 1.0), box2, w1)):
+                seg = _clip_line(l, box)
+                if seg is None:
+                    continue
+                ax.plot([seg[0][0] + off_x, seg[1][0] + off_x], [seg[0][1], seg[1][1]], "--", color=col, lw=1.3,
+                        zorder=2, gid=GID_LINE, path_effects=_outlined(2.6),
+                        label="epipolar lines" if first else None)
+                first = False
+
+        e2 = np.asarray(result.e2, dtype=float)
+        e1 = left_null_vector(F.T)  # F e1 = 0
+        if abs(e1[2]) > 1e-12 and box1[0] <= e1[0] / e1[2] <= box1[1] and box1[2] <= e1[1] / e1[2] <= box1[3]:
+            ax.plot([e1[0] / e1[2]], [e1[1] / e1[2]], marker="+", ms=14, mew=2.5, color="crimson", ls="none", zorder=6,
+                    gid=GID_EPIPOLE1, path_effects=_outlined(4.0))
+        if abs(e2[2]) > 1e-12:
+            pe = e2[:2] / e2[2]
+            if box2[0] <= pe[0] <= box2[1] and box2[2] <= pe[1] <= box2[3]:
+                try:
+                    ell = confidence_ellipse(pe, result.covariance_e2(), level)
+                except ValueError:  # a linear estimate: no covariance
+                    ell = None
+                label = "epipoles" + (f", {level:.0%} ellipse of e2" if ell is not None else "")
+                ax.plot([pe[0] + w1], [pe[1]], marker="+", ms=14, mew=2.5, color="crimson", ls="none", zorder=6,
+                        gid=GID_EPIPOLE, path_effects=_outlined(4.0), label=label)
+                if ell is not None:
+                    ring = np.vstack([ell, ell[:1]]) + shift
+                    ax.plot(ring[:, 0], ring[:, 1], "-", color="crimson", lw=1.5, zorder=6, gid=GID_ELLIPSE,
+                            path_effects=_outlined(3.0))
+                drawn_e = True
     if title is None:
         n_on = int(np.sum(labels >= 0))
         title = (f"{len(x1)} matches: {n_on} on {len(ids)} plane(s), {int(off.sum())} inliers on no plane, "
                  f"{int(out.sum())} outliers (sigma {result.sigma:.3g} px)")
-        if not drawn_e:
-            title += f"; e2 {_epipole_where(e2)}, outside image 2"
+        if result.F is None:
+            title += f"; no F ({result.status})"
+        elif not drawn_e:
+            title += f"; e2 {_epipole_where(np.asarray(result.e2, dtype=float))}, outside image 2"
     ax.set_title(title, fontsize="medium")
     ax.set_xlim(-0.5, w1 + w2 - 0.5)
     ax.set_ylim(canvas.shape[0] - 0.5, -0.5)

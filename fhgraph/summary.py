@@ -74,8 +74,12 @@ def two_view_summary(result, covariance: bool = True) -> str:
     else:
         lines.append(f"  status {result.status} after {result.iterations} iterations; cost (16) "
                      f"{result.initial_cost:.4g} -> {result.final_cost:.4g} px^2")
-    if result.F is None:  # a calibrated pure rotation: no epipolar geometry
-        lines.append(f"  F and e2: none ({result.status}: the matches show no translation)")
+    if result.F is None:  # a calibrated pure rotation, or one homography without intrinsics
+        why = "the matches show no translation" if str(result.status) == "rotation_only" else \
+            "one homography holds the matches, F is not determined"
+        lines.append(f"  F and e2: none ({result.status}: {why})")
+        if str(result.status) == "homography_only":
+            lines += ["  " + s for s in _matrix_lines("H[0] ", result.H[0])]
         return "\n".join(lines)
     lines += ["  " + s for s in _matrix_lines("F ", result.F)]
     e_line = f"  e2 {epipole_text(result.e2)}"

@@ -126,5 +126,5 @@ def test_estimated_sigma_needs_enough_matches_and_an_epipolar_geometry():
 
     # from the plane's homography: a robust F fitted to a planar scene would give about 0.28 px
     assert robust_sigma(sc.x1, sc.x2) == pytest.approx(0.5, rel=0.2)
-    with pytest.raises(fhgraph.DegenerateError, match="lie on plane"):
-        fhgraph.estimate(sc.x1, sc.x2, None, sigma="estimate")
+    r = fhgraph.estimate(sc.x1, sc.x2, None, sigma="estimate")  # one homography: F is not determined
+    assert r.status == fhgraph.Status.HOMOGRAPHY_ONLY and r.F is None and np.all(r.labels == 0)

@@ -7,11 +7,12 @@ from .ransac import detect_planes
 from .robust_f import robust_F
 from .scale import assignment_scores, robust_sigma
 from .subsample import stratified_subsample
-from .tolerance import OUTLIER, plane_tolerances
+from .tolerance import NO_PLANE, OUTLIER, plane_tolerances
 from .thresholds import chi2_quantile, inlier_thresholds
 
 __all__ = [
     "F_METHODS",
+    "NO_PLANE",
     "OUTLIER",
     "PlaneDetectionOptions",
     "REFITS",

@@ -1,0 +1,127 @@
+"""labels=None when one homography holds the matches (a planar scene or a pure rotation) and a few wrong
+matches are all that lies off it: an arbitrary F would fit them (F = [e2]x H fits any 2 exactly)."""
+
+import numpy as np
+import pytest
+
+import fhgraph
+from fhgraph.geometry import project
+from fhgraph.geometry.essential import rotation_angle_deg
+from fhgraph.metrics import transfer_error
+from fhgraph.simulate import simulate
+
+K = np.array([[500.0, 0, 256], [0, 500, 256], [0, 0, 1]])
+
+
+def _wrong(x2, n_bad, rng):
+    x2 = x2.copy()
+    x2[:n_bad] = rng.uniform(0, 512, (n_bad, 2))
+    return x2
+
+
+def _rotation(seed, n=200, n_bad=5, sigma=0.3):
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-1, 1, (n, 3)) + [0, 0, 8]
+    a = 0.05
+    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    x1 = project(K @ np.hstack([np.eye(3), np.zeros((3, 1))]), X) + sigma * rng.normal(size=(n, 2))
+    x2 = project(K @ np.hstack([R, np.zeros((3, 1))]), X) + sigma * rng.normal(size=(n, 2))
+    return x1, _wrong(x2, n_bad, rng), R
+
+
+@pytest.mark.parametrize("n_bad", [2, 5, 20])
+def test_rotation_with_wrong_matches_and_K_is_rotation_only(n_bad):
+    """Before: 2-10 wrong matches made every calibrated solution fail (DegenerateError) or, at 20, a
+    spurious translation came out as converged."""
+    for seed in range(3):
+        x1, x2, R = _rotation(seed, n_bad=n_bad)
+        r = fhgraph.estimate(x1, x2, None, K=K)
+        assert r.status == fhgraph.Status.ROTATION_ONLY and r.t is None and r.F is None
+        assert np.all(r.labels[:n_bad] == -2) and np.mean(r.labels[n_bad:] == 0) >= 0.97
+        assert rotation_angle_deg(r.R, R) < 0.1
+
+
+@pytest.mark.parametrize("n_bad", [0, 2, 5, 20])
+def test_planar_scene_with_wrong_matches_without_K_is_the_homography_alone(n_bad):
+    """Before: with 2-20 wrong matches an F fitted to them came out 'converged' (without them:
+    DegenerateError)."""
+    for seed in range(3):
+        sc = simulate(1, sigma=0.5, points_per_plane=150, off_plane_points=0, rng=seed)
+        x2 = _wrong(sc.x2, n_bad, np.random.default_rng(seed))
+        r = fhgraph.estimate(sc.x1, x2, None)
+        assert r.status == fhgraph.Status.HOMOGRAPHY_ONLY and r.F is None and r.e2 is None
+        assert set(r.H) == {0} and np.all(r.labels[:n_bad] == -2) and np.mean(r.labels[n_bad:] == 0) >= 0.97
+        assert np.array_equal(r.inliers, r.labels == 0)
+        assert transfer_error(r.H[0], sc.x1_true, sc.x2_true) < 0.3  # about sigma / sqrt(points / 4)
+        assert r.covariance_H(0).shape == (9, 9)
+        with pytest.raises(ValueError, match="no F"):
+            r.covariance_F()
+        assert "homography_only" in r.summary()
+
+
+def test_planar_scene_with_wrong_matches_and_K_is_planar_ambiguous():
+    sc = simulate(1, sigma=0.5, points_per_plane=150, off_plane_points=0, rng=1)
+    x2 = _wrong(sc.x2, 6, np.random.default_rng(1))
+    Kc = np.linalg.qr(sc.P1[:, :3][::-1].T)[1].T[::-1, ::-1]  # RQ: P1 = K [R | t]
+    Kc = Kc * np.sign(np.diag(Kc))[None, :]
+    Kc /= Kc[2, 2]
+    r = fhgraph.estimate(sc.x1, x2, None, K=Kc)
+    assert r.status == fhgraph.Status.PLANAR_AMBIGUOUS and np.all(r.labels[:6] == -2)
+
+
+def test_enough_parallax_off_one_plane_still_gives_F():
+    """A plane and as many off-plane matches as a plane needs (8), plus wrong matches: F is estimated."""
+    for seed in range(3):
+        sc = simulate(1, sigma=0.5, points_per_plane=100, off_plane_points=12, rng=seed)
+        x2 = _wrong(sc.x2, 5, np.random.default_rng(seed))
+        r = fhgraph.estimate(sc.x1, x2, None)
+        assert r.F is not None and r.status == fhgraph.Status.CONVERGED
+
+
+def test_no_planes_on_a_rotation_with_wrong_matches():
+    x1, x2, R = _rotation(0, n_bad=5)
+    r = fhgraph.estimate(x1, x2, None, planes=False)
+    assert r.status == fhgraph.Status.HOMOGRAPHY_ONLY and r.F is None and np.all(r.labels[:5] == -2)
+    rk = fhgraph.estimate(x1, x2, None, planes=False, K=K)
+    assert rk.status == fhgraph.Status.ROTATION_ONLY and rotation_angle_deg(rk.R, R) < 0.1
+
+
+def test_photos_of_one_plane_end_to_end(tmp_path, capsys):
+    """Two rendered photos of one textured plane: matches -> the homography alone, its picture and its JSON."""
+    import json
+
+    import cv2
+    from rendering import camera, render_planes, rotation
+
+    from fhgraph.cli import main
+
+    P1 = camera(K, np.eye(3), np.zeros(3))
+    P2 = camera(K, rotation(0.02, -0.05, 0.01), np.array([0.6, 0.1, 0.1]))
+    sc = render_planes(np.random.default_rng(3), [(np.array([-6.0, -6.0, 9.0]), np.array([12.0, 0.0, 2.0]),
+                                                   np.array([0.0, 12.0, 0.0]))], P1, P2)
+    m = fhgraph.match(*sc.images)
+    r = fhgraph.estimate(m.x1, m.x2, None)
+    assert r.status == fhgraph.Status.HOMOGRAPHY_ONLY and r.inliers.sum() >= 0.9 * len(m.x1)
+    on = r.labels == 0
+    Y = np.column_stack([m.x1[on], np.ones(int(on.sum()))]) @ sc.H[0].T  # the true transfers
+    assert transfer_error(r.H[0], m.x1[on], Y[:, :2] / Y[:, 2:]) < 0.2
+    pytest.importorskip("matplotlib")
+    from matplotlib.figure import Figure
+
+    from fhgraph import plotting
+
+    ax = Figure().add_subplot()
+    plotting.plot_matches(r, m.x1, m.x2, *sc.images, ax=ax)
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert texts[0] == f"plane 0 ({int(on.sum())})" and "epipolar lines" not in texts
+    assert "no F (homography_only)" in ax.get_title()
+    paths = [tmp_path / "a.png", tmp_path / "b.png"]
+    for p, img in zip(paths, sc.images):
+        cv2.imwrite(str(p), img)
+    # --sigma auto: at the default "estimate" the measured noise of rendered textures (0.03 px) splits the one
+    # plane into pieces whose homographies then determine an F (issue 16's splits)
+    assert main(["images", *map(str, paths), "--sigma", "auto", "--plot", str(tmp_path / "p.png"),
+                 "--json", str(tmp_path / "r.json")]) == 0
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert doc["F"] is None and doc["status"] == "homography_only" and (tmp_path / "p.png").stat().st_size > 0
+    assert "F and e2: none (homography_only" in capsys.readouterr().out
