@@ -561,7 +561,9 @@ def markdown(res: dict) -> str:
           f"confidence {fa['confidence']}, at most {fa['max_iterations']} iterations. Sampson distance of all points "
           "labelled >= 1, pixels; mean over scenes (median over scenes in brackets). `reference` is least squares on "
           "the evaluation points themselves (about the floor of the RMS; its median is pulled by badly labelled "
-          "points).", "",
+          "points). `estimate(x1, x2, None)` reports no F where one homography holds the matches and the others show "
+          "no parallax (`Status.HOMOGRAPHY_ONLY`: a single-plane scene, where any F = [e2]x H fits the labelled "
+          "points); such scenes are left out of its rows (the scenes column).", "",
           "| method | RMS px | median px | within 1 px | scenes |", "|:---|---:|---:|---:|---:|"]
     for meth, v in fa["summary"].items():
         if v is None:

@@ -53,6 +53,7 @@ The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/r
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import replace
 
@@ -76,6 +77,7 @@ from .detection import (
     stratified_subsample,
 )
 from .detection.compatible import dlt_fit
+from .detection.parallax import parallax_log10_nfa
 from .detection.thresholds import chi2_quantile
 from .front_end import refine_F, robust_sigma
 from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_homography, estimate_labelled
@@ -284,10 +286,10 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
             raise DegenerateError(f"only {int(inl.sum())} matches are within the epipolar bound of sigma = "
                                   f"{sigma:.3g} px; F needs at least 8")
         onH = _dominant_homography(x1, x2, inl, t_H)
-        if onH is not None and np.sum(inl & ~onH) < min_points:
-            return _one_homography(x1, x2, onH, int(np.sum(inl & ~onH)), t_H, method=method, sigma=sigma,
-                                   parameterization=parameterization, options=options, priors=priors,
-                                   robust=robust, relief=0.0, calib=calib, plane=False)
+        if onH is not None and _no_parallax(x1, x2, onH, F, t_F, t_H, opts, min_points) is not None:
+            return _one_homography(x1, x2, onH, method=method, sigma=sigma, parameterization=parameterization,
+                                   options=options, priors=priors, robust=robust, relief=0.0, calib=calib,
+                                   t_H=t_H, plane=False)
         if robust is None and method != "linear":  # a wrong match near its epipolar line pulls least squares
             robust = RobustLoss("cauchy", F_ONLY_CAUCHY * sigma)
         r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
@@ -311,10 +313,15 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     labels = np.full(n, -1)
     labels[use] = checked
     found_ids = np.unique(checked[checked >= 0])
-    if len(found_ids) == 1 and np.sum(checked == NO_PLANE) < _min_support(n_sub):
-        return _one_homography(x1, x2, use & (labels == found_ids[0]), int(np.sum(checked == NO_PLANE)), t_H,
-                               method=method, sigma=sigma, parameterization=parameterization, options=options,
-                               priors=priors, robust=robust, relief=relief, calib=calib)
+    if len(found_ids) == 1:  # one plane: is there parallax off it, or only wrong matches?
+        near = _no_parallax(x1[sub], x2[sub], use[sub] & (labels[sub] == found_ids[0]), F, t_F, t_H, opts,
+                            _min_support(n_sub))
+        if near is not None:
+            onH = np.zeros(n, bool)
+            onH[np.flatnonzero(sub)] = near  # _one_homography refits it and takes all the matches within t_H
+            return _one_homography(x1, x2, onH, method=method, sigma=sigma, parameterization=parameterization,
+                                   options=options, priors=priors, robust=robust, relief=relief, calib=calib,
+                                   t_H=t_H)
     graph = None
     if rule == "energy":
         graph = neighbour_graph(np.column_stack([x1, x2]), opts.neighbours, opts.smoothness)
@@ -404,20 +411,35 @@ def _dominant_homography(x1, x2, inl, t_H):
     return sampson_H(dlt_fit(x1[on], x2[on]), x1, x2) < t_H
 
 
-def _one_homography(x1, x2, on, n_off, t_H, *, method, sigma, parameterization, options, priors, robust, relief, calib,
+def _no_parallax(x1, x2, on, F, t_F, t_H, opts, min_points):
+    """None when the matches off the homography of the matches ``on`` show parallax: at least
+    ``min_points`` of them (what a plane needs) on the epipolar lines of one F = [e2]x H, and more than
+    chance puts there (the a-contrario test of :func:`fhgraph.detection.parallax.parallax_log10_nfa` at
+    the detection's ``max_nfa``; the epipole of the robust F among the hypotheses). Otherwise the (N,)
+    matches within t_H of that homography: one homography, the other matches wrong."""
+    H = dlt_fit(x1[on], x2[on])
+    near = sampson_H(H, x1, x2) < t_H
+    e2 = np.linalg.svd(F.T)[2][-1]  # F^T e2 = 0
+    nfa, par = parallax_log10_nfa(H, x1[~near], x2[~near], t_F, np.random.default_rng(0), epipoles=e2)
+    significant = nfa <= math.log10(opts.max_nfa if opts.max_nfa is not None else 1.0)
+    return None if significant and par.sum() >= min_points else near
+
+
+def _one_homography(x1, x2, on, *, method, sigma, parameterization, options, priors, robust, relief, calib, t_H,
                     plane=True):
-    """One homography holds the matches ``on`` and fewer matches than a plane needs (``n_off``) lie off
-    it within the epipolar bound: parallax that scarce cannot be told from wrong matches, which the
-    freedom of F fits (F = [e2]x H fits any 2 matches off the homography exactly). Without intrinsics:
-    the homography alone (Status.HOMOGRAPHY_ONLY, F None). With K1, K2: the calibrated estimate of the
-    homography's matches: a pure rotation (Status.ROTATION_ONLY) or one plane (Status.PLANAR_AMBIGUOUS).
-    The matches off the homography are outliers (-2) either way."""
+    """One homography holds the matches ``on`` and the matches off it show no parallax (:func:`_no_parallax`):
+    they cannot be told from wrong matches, which the freedom of F fits (F = [e2]x H fits any 2 matches
+    off the homography exactly). Without intrinsics: the homography alone (Status.HOMOGRAPHY_ONLY, F
+    None). With K1, K2: the calibrated estimate of the homography's matches: a pure rotation
+    (Status.ROTATION_ONLY) or one plane (Status.PLANAR_AMBIGUOUS). The matches off the homography are
+    outliers (-2) either way."""
     H = dlt_fit(x1[on], x2[on])
     on = sampson_H(H, x1, x2) < t_H
+    n_off = int(len(x1) - on.sum())
     if calib.get("K1") is None:
         if priors or robust is not None:
-            raise DegenerateError(f"{int(on.sum())} of {len(x1)} matches fit one homography and only {n_off} other(s) "
-                                  "the epipolar geometry: F is not determined (a planar scene or a pure rotation), "
+            raise DegenerateError(f"{int(on.sum())} of {len(x1)} matches fit one homography and the {n_off} other(s) "
+                                  "show no parallax: F is not determined (a planar scene or a pure rotation), "
                                   "so the priors or the robust loss of an F estimate do not apply; use "
                                   "fhgraph.estimate_homography on the homography's matches")
         h = estimate_homography(x1[on], x2[on], method="linear" if method == "linear" else "lm",

@@ -125,3 +125,45 @@ def test_photos_of_one_plane_end_to_end(tmp_path, capsys):
     doc = json.loads((tmp_path / "r.json").read_text())
     assert doc["F"] is None and doc["status"] == "homography_only" and (tmp_path / "p.png").stat().st_size > 0
     assert "F and e2: none (homography_only" in capsys.readouterr().out
+
+
+def _with_wrong(sc, n_wrong, seed):
+    rng = np.random.default_rng(seed)
+    w1 = rng.uniform(sc.x1.min(0), sc.x1.max(0), (n_wrong, 2))
+    w2 = rng.uniform(sc.x2.min(0), sc.x2.max(0), (n_wrong, 2))
+    return np.vstack([sc.x1, w1]), np.vstack([sc.x2, w2])
+
+
+def test_planar_scene_with_half_wrong_matches_is_the_homography_alone():
+    """150 wrong matches among 300: an F fitted to them gathers chance support beyond 8 matches, but not
+    beyond chance (the a-contrario test)."""
+    for seed in range(5):
+        sc = simulate(1, sigma=0.5, points_per_plane=150, off_plane_points=0, rng=seed)
+        x1, x2 = _with_wrong(sc, 150, seed)
+        r = fhgraph.estimate(x1, x2, None)
+        assert r.status == fhgraph.Status.HOMOGRAPHY_ONLY and np.all(r.labels[150:] == -2)
+
+
+def test_one_plane_with_real_parallax_among_many_wrong_matches_keeps_F():
+    for seed in range(5):
+        sc = simulate(1, sigma=0.5, points_per_plane=100, off_plane_points=30, rng=seed)
+        x1, x2 = _with_wrong(sc, 100, seed)
+        r = fhgraph.estimate(x1, x2, None)
+        assert r.F is not None and r.status == fhgraph.Status.CONVERGED
+
+
+def test_parallax_test_on_real_parallax_and_on_wrong_matches():
+    from fhgraph.detection import inlier_thresholds
+    from fhgraph.detection.parallax import parallax_log10_nfa
+
+    t_F, _ = inlier_thresholds(0.5, 0.99)
+    chance = []
+    for seed in range(40):
+        sc = simulate(1, sigma=0.5, points_per_plane=60, off_plane_points=15, rng=seed)
+        off = sc.labels < 0
+        nfa, inl = parallax_log10_nfa(sc.H[0], sc.x1[off], sc.x2[off], t_F, np.random.default_rng(0))
+        assert nfa <= 0 and inl.sum() >= 12  # most off-plane points on one epipole, significant at max_nfa = 1
+        x1, x2 = _with_wrong(sc, 60, seed)
+        wrong = slice(len(sc.x1), None)
+        chance.append(parallax_log10_nfa(sc.H[0], x1[wrong], x2[wrong], t_F, np.random.default_rng(0))[0])
+    assert np.mean(np.array(chance) > 0) >= 0.9  # wrong matches alone: no parallax

@@ -48,7 +48,7 @@ def _distinct_large(gen, n, s, k):
         idx[dup] = gen.integers(0, n, size=(int(dup.sum()), s))
 
 
-def _log10_binomial_tail(n: int, k: int, p: float) -> float:
+def log10_binomial_tail(n: int, k: int, p: float) -> float:
     """log10 P[X >= k] for X ~ Binomial(n, p)."""
     if k <= 0:
         return 0.0
@@ -61,8 +61,8 @@ def _log10_binomial_tail(n: int, k: int, p: float) -> float:
     return float((top + np.log(np.exp(logpmf - top).sum())) / math.log(10.0))
 
 
-#: the chance density is measured in the band of Sampson distances [sqrt(t), _BAND sqrt(t))
-_BAND = 5.0
+#: the chance density is measured in the band of Sampson distances [sqrt(t), CHANCE_BAND sqrt(t))
+CHANCE_BAND = 5.0
 
 
 class PlaneSearch:
@@ -150,11 +150,11 @@ class PlaneSearch:
         n, k = len(inl), int(inl.sum())
         s = 3 if self.compatible else 4
         err = hypothesis_errors(H[None], self.X1, self.x2)[0]
-        band = int(((err >= self.t) & (err < _BAND**2 * self.t)).sum())
-        area = (_BAND - 1.0) if self.one_dimensional else (_BAND**2 - 1.0)
+        band = int(((err >= self.t) & (err < CHANCE_BAND**2 * self.t)).sum())
+        area = (CHANCE_BAND - 1.0) if self.one_dimensional else (CHANCE_BAND**2 - 1.0)
         p = min((band + 1.0) / (area * max(n - k, 1)), 0.5)
         log_tests = (math.lgamma(n + 1) - math.lgamma(s + 1) - math.lgamma(n - s + 1)) / math.log(10.0)
-        return log_tests + _log10_binomial_tail(n - s, k - s, p)
+        return log_tests + log10_binomial_tail(n - s, k - s, p)
 
 
 def _renumber(found: np.ndarray, sizes: list[int]) -> np.ndarray:
