@@ -18,17 +18,19 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
 2. Outliers (-2): matches whose Sampson error (14) exceeds sigma_P^2 chi2_1(level) under F. With
    ``planes=False`` F alone is then refined on the matches within sigma^2 chi2_1(level): done.
    One homography (here for ``planes=False``, after step 3 otherwise): when a single homography
-   holds the matches and fewer than a plane's minimum (below) of the others fit F, that parallax
-   cannot be told from wrong matches, which the freedom of F fits (F = [e2]x H fits any 2 matches
-   off the homography exactly): the matches off it are outliers and, without intrinsics, the
-   homography alone is estimated (``Status.HOMOGRAPHY_ONLY``, F None); with K1, K2 the calibrated
-   estimate of its matches (``Status.ROTATION_ONLY`` or ``PLANAR_AMBIGUOUS``).
+   holds the matches and the others show no parallax - fewer than a plane's minimum (below) of them
+   on the epipolar lines of one F = [e2]x H, or no more than chance puts there (the a-contrario test
+   of :mod:`fhgraph.detection.parallax`) - they cannot be told from wrong matches, which the freedom
+   of F fits (F = [e2]x H fits any 2 matches off the homography exactly): the matches off it are
+   outliers and, without intrinsics, the homography alone is estimated (``Status.HOMOGRAPHY_ONLY``,
+   F None); with K1, K2 the calibrated estimate of its matches (``Status.ROTATION_ONLY`` or
+   ``PLANAR_AMBIGUOUS``).
 3. Planes among the inliers of a stratified subsample of at most ``max_matches`` matches:
    :func:`fhgraph.detect_planes` (3-point homographies compatible with F, sequential, a-contrario
    test, then the energy labelling, whose cost per plane is multiplied by max(1, n /
    ``AUTO_COST_MATCHES``) for n matches searched), then :func:`fhgraph.verify_labels`; with more
    matches than that, the subsample's planes (refined on it) label every match by the chi2 rule.
-   One plane found with fewer than a plane's minimum of matches off it: one homography (above).
+   One plane found and no parallax off it: one homography (above).
 4. Joint refinement on the inliers (with the caller's robust loss, if any), warm-started.
 5. Re-assignment by model selection, for every match: it is an outlier if its epipolar error
    fails the chi-square test above. Otherwise (``PlaneDetectionOptions.assignment``): "energy", the

@@ -36,9 +36,10 @@ class Status(str, enum.Enum):
     PLANAR_AMBIGUOUS: calibrated, one plane and no point off it: the homography's two decompositions
     with every point in front of both cameras fit equally; the one with the lower cost is returned,
     the other in ``alternatives``.
-    HOMOGRAPHY_ONLY: ``labels=None`` without intrinsics, and one homography holds the matches: fewer
-    matches than a plane needs fit the epipolar geometry off it (a planar scene or a pure rotation,
-    with wrong matches that an arbitrary F would fit), so F is not determined. F and e2 are None;
+    HOMOGRAPHY_ONLY: ``labels=None`` without intrinsics, and one homography holds the matches: the
+    others show no parallax (fewer than a plane needs on the epipolar lines of one F = [e2]x H, or no
+    more than chance; a planar scene or a pure rotation, with wrong matches that an arbitrary F would
+    fit), so F is not determined. F and e2 are None;
     H[0] is the homography refined alone (Sampson LM (15)) on its matches (labels 0, the others -2),
     with its covariance (``covariance_H(0)``, ``covariance_transfer(0, x)``).
     """
