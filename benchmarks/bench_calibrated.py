@@ -25,6 +25,10 @@ Writes ``benchmarks/results/calibrated.md`` (and ``calibrated.json``).
    camera 1's frame, degrees, median over (pair, plane); "cv2 oracle" = the best of
    ``cv2.decomposeHomographyMat``'s solutions for the DLT H_k of the same points (chosen with the truth).
 
+   **Linked**: the same pairs and labels in one ``fhgraph.ViewGraph(K=...)`` (K of each view from its P),
+   ``relief`` 0.0 and "estimate", ``links`` (), ("homography",), ("pose",) and both: median rotation and
+   t-direction errors over the pairs.
+
 2. **Monte Carlo covariance** (synthetic: ``simulate(2, sigma=1)``, fixed scene, ``--draws`` noise
    draws): the predicted covariance (``covariance_pose()`` 5x5, ``covariance_normal(k)``) at the
    noise-free points against the spread of the estimates around the truth: trace ratio (empirical /
@@ -89,7 +93,7 @@ def run_sequence(seq, min_points=20):
     X = seq.points3d
     glob = plane_labels_from_points3d(X, threshold=default_plane_threshold(X), rng=0)
     fits = {k: plane_fit(X[glob == k]) for k in np.unique(glob[glob >= 0])}
-    rows, normals = [], []
+    rows, normals, used = [], [], []
     for i in range(seq.n_views):
         for j in range(i + 1, seq.n_views):
             x1, x2, tr = seq.pair(i, j)
@@ -102,6 +106,7 @@ def run_sequence(seq, min_points=20):
             K1, R1, t1 = ess.intrinsics_from_camera(seq.P[i], X[tr])
             K2, _, _ = ess.intrinsics_from_camera(seq.P[j], X[tr])
             Rt, tt, _ = ess.relative_pose(seq.P[i], seq.P[j], X[tr])
+            used.append((i, j, x1, x2, labels, Rt, tt))
             rec = {"pair": [i, j], "points": int(len(tr)), "planes": int(len(np.unique(labels[labels >= 0])))}
             t0 = time.perf_counter()
             r = fhgraph.estimate(x1, x2, labels, K1=K1, K2=K2, sigma=SIGMA)
@@ -127,7 +132,34 @@ def run_sequence(seq, min_points=20):
                                 "joint": ess.angle_deg(r.n[k], truth, signed=False),
                                 "separate": ess.angle_deg(rs.n[k], truth, signed=False),
                                 "cv2_oracle": min(ess.angle_deg(N.ravel(), truth, signed=False) for N in Ns)})
-    return rows, normals
+    return rows, normals, used
+
+
+#: the link configurations of the calibrated ViewGraph (section "Linked")
+LINKS = {"independent": (), "homography": ("homography",), "pose": ("pose",), "homography + pose": ("homography", "pose")}
+
+
+def linked(seq, used) -> dict:
+    """Every pair of ``run_sequence`` (its labels) in one calibrated ViewGraph (K of each view from its P),
+    paper's planes and relief="estimate", each link configuration: median rotation / t-direction errors."""
+    X = seq.points3d
+    K = {v: ess.intrinsics_from_camera(seq.P[v], X)[0] for v in range(seq.n_views)}
+    out = {}
+    for relief in (0.0, "estimate"):
+        g = fhgraph.ViewGraph(sigma=SIGMA, K=K, relief=relief)
+        truth = {}
+        for i, j, x1, x2, labels, Rt, tt in used:
+            g.add_pair(i, j, x1, x2, labels)
+            truth[(i, j)] = (Rt, tt)
+        for name, links in LINKS.items():
+            t0 = time.perf_counter()
+            res = g.optimize(links=links)
+            er = [_errors(r.R, r.t, *truth[p]) for p, r in res.pairs.items()]
+            out[f"{name}, relief={relief}"] = {"rotation": float(np.median([e[0] for e in er])),
+                                               "t": float(np.median([e[1] for e in er])), "status": str(res.status),
+                                               "links": res.links, "flagged": len(res.flagged),
+                                               "seconds": time.perf_counter() - t0}
+    return out
 
 
 def summarize(name, rows, normals):
@@ -184,6 +216,18 @@ def _md(summaries, mc) -> str:
             v = s["median"][m]
             L.append(f"| {s['sequence']} | {s['pairs']} | {m} | {v[0]:.4f} | {v[1]:.4f} | {j[0] / v[0]:.3f} | "
                      f"{j[1] / v[1]:.3f} |")
+    L += ["", "## Linked: every pair of a sequence in one calibrated `ViewGraph(K=...)`", "",
+          "The same pairs and labels; `links` chain them around the triplets of views: homography composition "
+          "and/or relative-pose composition (R_ik = R_jk R_ij, t_ik in the plane of R_jk t_ij and t_jk). This uses "
+          "the sequence, not two views alone: the PoseLib and OpenCV rows above are two-view baselines.", "",
+          "| sequence | links | relief | rotation err | t-direction err | poselib rotation | poselib t | links (H, pose) | s |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        pl = s["median"]["poselib"]
+        for key, v in s.get("linked", {}).items():
+            name, relief = key.rsplit(", relief=", 1)
+            L.append(f"| {s['sequence']} | {name} | {relief} | {v['rotation']:.4f} | {v['t']:.4f} | {pl[0]:.4f} | "
+                     f"{pl[1]:.4f} | {v['links']['homography']}, {v['links']['pose']} | {v['seconds']:.1f} |")
     L += ["", "Statuses seen: " + "; ".join(f"{s['sequence']}: {', '.join(s['statuses'])} "
                                            f"({s['rotation_only_pairs']} rotation-only)" for s in summaries), "",
           "## Plane normals (angle to the normal of the 3D plane fit, camera 1's frame)", "",
@@ -214,8 +258,9 @@ def main(argv=None):
             seqs.append((name, load_vgg(DATA / name)))
     summaries, detail = [], {}
     for name, seq in seqs:
-        rows, normals = run_sequence(seq)
+        rows, normals, used = run_sequence(seq)
         summaries.append(summarize(name, rows, normals))
+        summaries[-1]["linked"] = linked(seq, used)
         detail[name] = {"pairs": rows, "normals": normals}
     mc = monte_carlo(a.draws)
     a.out.mkdir(parents=True, exist_ok=True)

@@ -635,7 +635,7 @@ def _in_front(params: dict, ids: list, x1, x2, labels, K1, K2) -> float:
     return float(min(fracs)) if fracs else 1.0
 
 
-def _with_pose(res: TwoViewResult, params: dict, ids: list) -> TwoViewResult:
+def with_pose(res: TwoViewResult, params: dict, ids: list) -> TwoViewResult:
     R, t = np.asarray(params["R"]), np.asarray(params["t"])
     return replace(res, E=ess.skew(t) @ R, R=R, t=t, n=dict(zip(ids, [np.asarray(n) for n in params["n"]])))
 
@@ -731,7 +731,7 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
                                   "with 2 points off it; use method='joint'")
         R, t, _ = ess.select_pose(ess.essential_from_F(F0, K1, K2), x1, x2, K1, K2)
         n = [_nearest_decomposition(H, R, t, K1, K2, x1[labels == pid], x2[labels == pid]) for pid, H in zip(ids, Hs)]
-        return _with_pose(_linear_result(c, F0, Hs), {"R": R, "t": t, "n": n}, ids)
+        return with_pose(_linear_result(c, F0, Hs), {"R": R, "t": t, "n": n}, ids)
     frame = Frame.common_scale(x1, x2)
     x1n, x2n = frame.points(x1, x2)
     K1n, K2n = frame.T1 @ K1, frame.T2 @ K2
@@ -752,7 +752,7 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
         _, cost0 = cost_terms(F_lin, Hs, ids, x1, x2, labels)  # (16) at the linear estimates, as final_cost
         res = replace(resE, H=Hr, labels=labels, residuals=residuals, initial_cost=cost0, final_cost=cost,
                       method="separate")
-        return _with_pose(res, {"R": R, "t": t, "n": n}, ids)
+        return with_pose(res, {"R": R, "t": t, "n": n}, ids)
     # joint
     data = PairData(x1=x1n, x2=x2n, labels=labels, plane_ids=ids, frame=frame)
     Hn = [frame.H_to_frame(H) for H in Hs]
@@ -771,7 +771,7 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
         problem = PairProblem(data, model_c, ResidualNoise(sigma_used * frame.s), params_c, priors)
         ref = _refine(problem, params_c, c)
         final = ref.problem.read(ref.out.values)
-        res = _with_pose(_result(c, params_c, ref), final, ids)
+        res = with_pose(_result(c, params_c, ref), final, ids)
         if not any(_same_pose(res, r) for _, _, r in found):
             found.append((_in_front(final, ids, x1, x2, labels, K1, K2), _objective(res, robust), res))
     valid = sorted([f for f in found if f[0] >= 0.5], key=lambda f: f[1])

@@ -51,7 +51,8 @@ from . import _checks as chk
 from .graph import links as lnk
 from .graph.solve import SolveOutput, solve
 from .options import as_options
-from .refine import cost_terms, estimate_labelled
+from .errors import DegenerateError
+from .refine import cost_terms, estimate_labelled, with_pose
 from .results import Status, TwoViewResult
 from .uncertainty import Solution
 
@@ -77,18 +78,22 @@ class LinkedGraph:
     params: list
     composition: list = field(default_factory=list)  # (p_ij, k_ij, p_jk, k_jk, p_ik, k_ik, x (M, 2))
     transfer: list = field(default_factory=list)  # (p_ik, p_jk, xi, xj, xk, W)
+    pose: list = field(default_factory=list)  # (p_ij, p_jk, p_ik, sigma in radians)
     link_sigma: float = 1.0
     sigma: float = 1.0
-    triplets: dict = field(default_factory=lambda: {"homography": [], "transfer": []})  # (i, j, k) of each link
+    triplets: dict = field(default_factory=lambda: {"homography": [], "transfer": [], "pose": []})  # (i, j, k)
 
     def link_rms(self, values: gtsam.Values) -> dict:
         """Per triplet (i, j, k), per link type, the RMS link residual at ``values``, pixels per
-        coordinate: composition (view k, H_ik x against H_jk H_ij x) and transfer (view k, whitened
-        for the noise of the three observations, so about sigma for consistent tracks)."""
+        coordinate: composition (view k, H_ik x against H_jk H_ij x), transfer (view k, whitened
+        for the noise of the three observations, so about sigma for consistent tracks) and pose
+        (the angles times the link's pixels per radian, link_sigma / its sigma)."""
         sums: dict = {}
-        kinds = ["homography"] * len(self.composition) + ["transfer"] * len(self.transfer)
-        for f, kind, t in zip(self.link_factors(), kinds, self.triplets["homography"] + self.triplets["transfer"]):
-            r = np.asarray(f.unwhitenedError(values))
+        kinds = ["homography"] * len(self.composition) + ["transfer"] * len(self.transfer) + ["pose"] * len(self.pose)
+        scale = [1.0] * (len(self.composition) + len(self.transfer)) + [self.link_sigma / s for *_, s in self.pose]
+        order = self.triplets["homography"] + self.triplets["transfer"] + self.triplets["pose"]
+        for f, kind, t, c in zip(self.link_factors(), kinds, order, scale):
+            r = c * np.asarray(f.unwhitenedError(values))
             a = sums.setdefault(t, {}).setdefault(kind, [0.0, 0])
             a[0] += float(r @ r)
             a[1] += len(r)
@@ -112,6 +117,9 @@ class LinkedGraph:
                                                          self.link_sigma))
         for p_ik, p_jk, xi, xj, xk, W in self.transfer:
             out.append(lnk.epipolar_transfer_factor(pm(p_ik), pm(p_jk), xi, xj, xk, self.sigma, W))
+        for p_ij, p_jk, p_ik, s in self.pose:  # the calibrated models' keys: R holds R, e holds t
+            keys = [self.problems[p].model.keys for p in (p_ij, p_jk, p_ik)]
+            out.append(lnk.pose_composition_factor(tuple(k.R for k in keys), tuple(k.e for k in keys), s, s))
         return out
 
     def graph(self, with_links: bool = True, with_priors: bool = True) -> gtsam.NonlinearFactorGraph:
@@ -186,16 +194,30 @@ class ViewGraph:
         relief: the relief of each pair's planes, as for :func:`fhgraph.estimate` (0.0: flat, the
             paper's model; a number of pixels; "estimate": each pair's planes from their points).
             Each pair keeps the whitening of its own estimate in the linked graph.
+        K: known intrinsics: one (3, 3) matrix for every view, or a dict view -> (3, 3). Each pair is
+            then the calibrated model (:func:`fhgraph.estimate` with K1, K2: R, t, n_k; its results
+            have ``R``, ``t``, ``n``, ``E``), and ``optimize(links=[..., "pose"])`` can chain the
+            relative poses around triplets (:func:`fhgraph.graph.links.pose_composition_factor`).
     """
 
-    def __init__(self, *, sigma=1.0, parameterization: str = "reduced", relief=0.0):
+    def __init__(self, *, sigma=1.0, parameterization: str = "reduced", relief=0.0, K=None):
         self.sigma = chk.check_sigma(sigma)
         self.parameterization = chk.check_choice(parameterization, "parameterization", ("reduced", "full"))
         if isinstance(relief, dict):
             raise ValueError("relief: a ViewGraph takes a number of pixels or 'estimate' (plane ids differ between "
                              "pairs)")
         self.relief = relief
+        if isinstance(K, dict):
+            self.K = {int(v): chk.check_intrinsics(k, f"K[{v!r}]") for v, k in K.items()}
+        else:
+            self.K = None if K is None else chk.check_intrinsics(K, "K")
         self._pairs: dict = {}
+
+    def intrinsics(self, view: int):
+        """The (3, 3) intrinsics of ``view``, or None for an uncalibrated graph."""
+        if isinstance(self.K, dict):
+            return self.K[view]
+        return self.K
 
     @property
     def pairs(self) -> list:
@@ -248,6 +270,10 @@ class ViewGraph:
             i, j, x_i, x_j = j, i, x_j, x_i
         if (int(i), int(j)) in self._pairs:
             raise ValueError(f"i, j: the pair ({i}, {j}) is already in the graph")
+        if isinstance(self.K, dict):
+            missing = [v for v in (int(i), int(j)) if v not in self.K]
+            if missing:
+                raise ValueError(f"i, j: no intrinsics for view(s) {missing} in the graph's K (views {sorted(self.K)})")
         self._pairs[(int(i), int(j))] = _Pair(int(i), int(j), x_i, x_j, labels, tracks, priors)
 
     # ----------------------------------------------------------------------------------------
@@ -274,8 +300,10 @@ class ViewGraph:
         Args:
             link: the old switch for ``links=()`` (kept for compatibility, with a DeprecationWarning):
                 False is ``links=()``, True the given ``links``.
-            links: which link types: "homography" (composition, the default) and/or "transfer"
-                (epipolar); ``()`` for none: the pairs are then independent and get the same
+            links: which link types: "homography" (composition, the default), "transfer"
+                (epipolar) and, with K, "pose" (R_ik = R_jk R_ij and t_ik in the plane of R_jk t_ij
+                and t_jk, noise ``link_sigma`` / f radians, f the mean focal length of the three
+                views: an angle that moves a point by about link_sigma px); ``()`` for none: the pairs are then independent and get the same
                 estimates as per-pair :func:`fhgraph.estimate`. On the Corridor, homography links alone lowered the mean Zhang distance
                 to the calibrated F from 4.22 to 3.39 px, transfer links alone raised it to 4.73
                 (106 of 165 triplets skipped as collinear), both gave 3.88; on synthetic arcs transfer
@@ -305,9 +333,12 @@ class ViewGraph:
         except TypeError:
             raise TypeError(f"links: expected 'homography', 'transfer' or a list of them, got "
                             f"{type(links).__name__}") from None
-        bad = [k for k in links if k not in ("homography", "transfer")]
+        bad = [k for k in links if k not in ("homography", "transfer", "pose")]
         if bad:
-            raise ValueError(f"links: expected 'homography' and/or 'transfer', got {bad}")
+            raise ValueError(f"links: expected 'homography', 'transfer' and/or 'pose', got {bad}")
+        if "pose" in links and self.K is None:
+            raise ValueError("links: 'pose' needs known intrinsics (ViewGraph(K=...)): an uncalibrated pair has no "
+                             "relative pose")
         a = min_transfer_angle
         if isinstance(a, bool) or not isinstance(a, (int, float, np.integer, np.floating)) or not 0 <= a < 180:
             raise ValueError(f"min_transfer_angle: expected a number of degrees in [0, 180), got {chk.plain(a)!r}")
@@ -322,7 +353,10 @@ class ViewGraph:
             try:
                 r = estimate_labelled(P.x1, P.x2, P.labels, method="joint", sigma=self.sigma,
                                       parameterization=self.parameterization, options=opts, priors=P.priors,
-                                      relief=self.relief)
+                                      relief=self.relief, K1=self.intrinsics(P.i), K2=self.intrinsics(P.j))
+                if r.R is not None and r.t is None:
+                    raise DegenerateError(f"pair ({P.i}, {P.j}): a pure rotation ({r.status}); a linked graph needs "
+                                          "a translation in every pair")
             except ValueError as exc:
                 raise type(exc)(f"pair ({P.i}, {P.j}): {exc}") from exc
             pr = r._state.problem.on_pair(p)
@@ -341,7 +375,7 @@ class ViewGraph:
             self._add_links(lg, pairs, index, singles, links, min_transfer_angle, skipped)
         graph = lg.graph()
         initial = lg.values()
-        if not lg.composition and not lg.transfer and weighting == "none":
+        if not lg.composition and not lg.transfer and not lg.pose and weighting == "none":
             # nothing couples the pairs and nothing reweights them: each pair is already at its optimum
             ok = all(r.status == Status.CONVERGED for r in singles)
             out = SolveOutput(values=initial, iterations=0, status=Status.CONVERGED if ok else Status.MAX_ITERATIONS,
@@ -359,12 +393,13 @@ class ViewGraph:
             c0 += res.initial_cost
             c1 += res.final_cost
         link_rms = lg.link_rms(out.values)
-        limit = {"homography": 3.0 * link_sigma, "transfer": 3.0 * self.sigma}
+        limit = {"homography": 3.0 * link_sigma, "transfer": 3.0 * self.sigma, "pose": 3.0 * link_sigma}
         flagged = sorted(t for t, d in link_rms.items() if any(v > limit[kind] for kind, v in d.items()))
         return ViewGraphResult(pairs=results, status=out.status, iterations=out.iterations, initial_cost=c0,
                                final_cost=c1, link_cost=float(link_cost),
                                cost_history=[2.0 * c * self.sigma**2 for c in out.history],
-                               links={"homography": len(lg.composition), "transfer": len(lg.transfer)},
+                               links={"homography": len(lg.composition), "transfer": len(lg.transfer),
+                                      "pose": len(lg.pose)},
                                skipped=skipped, link_rms=link_rms, flagged=flagged)
 
     def _add_links(self, lg, pairs, index, singles, links, min_angle, skipped):
@@ -387,6 +422,10 @@ class ViewGraph:
                     lg.composition.append((p_ij, pij.plane_ids.index(q), p_jk, pjk.plane_ids.index(q),
                                            p_ik, pik.plane_ids.index(q), x))
                     lg.triplets["homography"].append((i, j, k))
+            if "pose" in links:
+                f = float(np.mean([np.mean(np.diag(self.intrinsics(v))[:2]) for v in (i, j, k)]))
+                lg.pose.append((p_ij, p_jk, p_ik, lg.link_sigma / f))
+                lg.triplets["pose"].append((i, j, k))
             if "transfer" in links:
                 Pik, Pjk = pairs[p_ik], pairs[p_jk]
                 if Pik.tracks is None or Pjk.tracks is None:
@@ -418,12 +457,14 @@ class ViewGraph:
         res, c1 = cost_terms(F, Hs, pr.plane_ids, P.x1, P.x2, P.labels)
         e2 = frame.e2_to_pixels(pr.model.epipole(params))  # F^T e2 = 0 exactly
         prior_cost = 2.0 * sum(f.error(out.values) for f in pr.prior_factors()) * self.sigma**2
-        return TwoViewResult(F=F, H=dict(zip(pr.plane_ids, Hs)), e2=e2, prior_cost=float(prior_cost),
-                             labels=P.labels, inliers=np.ones(len(P.x1), bool), residuals=res, status=out.status,
-                             iterations=out.iterations, initial_cost=c0, final_cost=c1,
-                             cost_history=[2.0 * c * self.sigma**2 for c in out.history], method="joint",
-                             parameterization=self.parameterization, sigma=self.sigma, relief=dict(relief),
-                             _state=Solution(pr, params, linked=lg))
+        calibrated = getattr(pr.model, "calibrated", False)
+        result = TwoViewResult(F=F, H=dict(zip(pr.plane_ids, Hs)), e2=e2, prior_cost=float(prior_cost),
+                               labels=P.labels, inliers=np.ones(len(P.x1), bool), residuals=res, status=out.status,
+                               iterations=out.iterations, initial_cost=c0, final_cost=c1,
+                               cost_history=[2.0 * c * self.sigma**2 for c in out.history], method="joint",
+                               parameterization="calibrated" if calibrated else self.parameterization,
+                               sigma=self.sigma, relief=dict(relief), _state=Solution(pr, params, linked=lg))
+        return with_pose(result, params, pr.plane_ids) if calibrated else result
 
 
 def _epipole_angle(e_a: np.ndarray, e_b: np.ndarray, x: np.ndarray) -> float:

@@ -36,7 +36,7 @@ def test_smoke_run_writes_consistent_results(bench, tmp_path):
         assert v["draws_ok"] == cal["draws"], name
         assert math.isfinite(v["trace_ratio_mean"]) and v["trace_ratio_mean"] > 0, name
         assert math.isfinite(v["nees_mean"]) and v["nees_mean"] > 0, name
-    assert cal["variants"]["unlinked"]["links"] == {"homography": 0, "transfer": 0}
+    assert cal["variants"]["unlinked"]["links"] == {"homography": 0, "transfer": 0, "pose": 0}
     assert cal["variants"]["linked_none"]["links"]["homography"] > 0
     assert cal["verdict"]["closer_linked_weighting"] in ("none", "split", "track")
 

@@ -42,7 +42,7 @@ def test_unlinked_graph_equals_per_pair_estimates():
         one = fhgraph.estimate(sq.x[i], sq.x[j], sq.labels)
         np.testing.assert_allclose(r.F, one.F, atol=1e-7)
         np.testing.assert_allclose(r.covariance_F(), one.covariance_F(), rtol=1e-4, atol=1e-14)
-    assert res.links == {"homography": 0, "transfer": 0}
+    assert res.links == {"homography": 0, "transfer": 0, "pose": 0}
     assert res.iterations == 0 and str(res.status) == "converged"  # nothing to solve beyond the pairs
 
 
@@ -99,7 +99,7 @@ def test_split_weighting_needs_tracks_and_misuse():
         g.add_pair(1, 0, sq.x[1], sq.x[0], sq.labels)
     with pytest.raises(ValueError, match="i, j: expected two different views"):
         g.add_pair(2, 2, sq.x[1], sq.x[0], sq.labels)
-    with pytest.raises(ValueError, match="links: expected 'homography' and/or 'transfer'"):
+    with pytest.raises(ValueError, match="links: expected 'homography', 'transfer' and/or 'pose'"):
         g.optimize(links=("trifocal",))
     with pytest.raises(ValueError, match="ViewGraph: no pairs"):
         fhgraph.ViewGraph().optimize()
@@ -225,7 +225,7 @@ def test_add_pair_and_optimize_arguments_are_checked():
         g.optimize(min_transfer_angle=float("nan"))
     with pytest.raises(TypeError, match="^links: expected 'homography', 'transfer' or a list of them, got int$"):
         g.optimize(links=5)
-    with pytest.raises(ValueError, match=r"^links: expected 'homography' and/or 'transfer', got \['homographies'\]$"):
+    with pytest.raises(ValueError, match=r"^links: expected 'homography', 'transfer' and/or 'pose', got \['homographies'\]$"):
         g.optimize(links="homographies")
     one = g.optimize(links="homography")  # a single string is one link type
     assert one.links == g.optimize(links=("homography",)).links and one.links["homography"] > 0
@@ -265,7 +265,7 @@ def test_the_old_link_switch_still_works_and_warns():
     with pytest.warns(DeprecationWarning, match="links=()"):
         old = g.optimize(False)
     new = g.optimize(links=())
-    assert old.links == new.links == {"homography": 0, "transfer": 0}
+    assert old.links == new.links == {"homography": 0, "transfer": 0, "pose": 0}
     for k in new.pairs:
         np.testing.assert_array_equal(old.pairs[k].F, new.pairs[k].F)
     with pytest.raises(TypeError, match="link: expected True or False"):

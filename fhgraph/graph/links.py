@@ -1,4 +1,5 @@
-"""Factors that link view pairs of a :class:`fhgraph.ViewGraph`: homography composition and epipolar transfer.
+"""Factors that link view pairs of a :class:`fhgraph.ViewGraph`: homography composition, epipolar transfer and
+(calibrated pairs) relative-pose composition.
 
 Each link sees a pair's model through a :class:`PixelModel` (its F and H_k in pixels with Jacobians
 in that pair's variables), so it works with any two-view model of :mod:`fhgraph.graph.models`.
@@ -14,7 +15,8 @@ import numpy as np
 from ..geometry import parameterization as par
 from .factors import dehomogenize
 
-__all__ = ["PixelModel", "homography_composition_factor", "epipolar_transfer_factor", "transfer_whitening"]
+__all__ = ["PixelModel", "homography_composition_factor", "epipolar_transfer_factor", "pose_composition_factor",
+           "transfer_whitening"]
 
 
 class PixelModel:
@@ -151,3 +153,43 @@ def epipolar_transfer_factor(pm_ik: PixelModel, pm_jk: PixelModel, xi, xj, xk, s
     noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(xi), sigma)
     return gtsam.CustomFactor(noise, slots, partial(_transfer_error, pm_ik, pm_jk, Xi, Xj, np.asarray(xk, float),
                                                     np.asarray(W, float), slots, dims))
+
+
+def _pose_residual(R_ij, R_jk, R_ik, t_ij, t_jk, t_ik) -> np.ndarray:
+    """(4,): Log(R_ik^T R_jk R_ij) (radians) and t_ik . ((R_jk t_ij) x t_jk) (the sine of t_ik's angle
+    out of the plane of the composed translations) for rotation matrices R and unit vectors t."""
+    w = gtsam.Rot3.Logmap(gtsam.Rot3(R_ik.T @ R_jk @ R_ij))
+    return np.append(w, t_ik @ np.cross(R_jk @ t_ij, t_jk))
+
+
+def _pose_error(keys, step, this, values, H):
+    R = [values.atRot3(k) for k in keys[:3]]
+    t = [values.atUnit3(k) for k in keys[3:]]
+
+    def residual(Rs, ts):
+        return _pose_residual(*[r.matrix() for r in Rs], *[u.point3() for u in ts])
+
+    r = residual(R, t)
+    if H is not None:  # central differences in each variable's tangent space (Rot3: 3, Unit3: 2)
+        for n in range(6):
+            d = 3 if n < 3 else 2
+            J = np.zeros((4, d))
+            for a in range(d):
+                delta = np.zeros(d)
+                delta[a] = step
+                plus, minus = list(R + t), list(R + t)
+                plus[n], minus[n] = plus[n].retract(delta), minus[n].retract(-delta)
+                J[:, a] = (residual(plus[:3], plus[3:]) - residual(minus[:3], minus[3:])) / (2 * step)
+            H[n] = J
+    return r
+
+
+def pose_composition_factor(R_keys: tuple, t_keys: tuple, sigma_R: float, sigma_t: float):
+    """Link the calibrated relative poses of views i < j < k (X_j = R_ij X_i + t_ij, |t| = 1):
+    R_ik = R_jk R_ij (residual Log(R_ik^T R_jk R_ij), radians, noise sigma_R) and t_ik in the plane
+    of R_jk t_ij and t_jk, the composed translation for some positive scales (residual t_ik . ((R_jk
+    t_ij) x t_jk), noise sigma_t). R_keys, t_keys: the (ij, jk, ik) pairs' Rot3 and Unit3 keys. A
+    constraint between the pairs' models, not a new measurement."""
+    keys = list(R_keys) + list(t_keys)
+    noise = gtsam.noiseModel.Diagonal.Sigmas(np.array([sigma_R] * 3 + [sigma_t], dtype=float))
+    return gtsam.CustomFactor(noise, keys, partial(_pose_error, keys, 1e-6))
