@@ -14,7 +14,11 @@ p), its own data factors and gauge prior. With ``links`` (``optimize(links=...)`
   Used only where the three camera centres are far from collinear: when the epipoles of views i
   and j in view k are less than ``min_transfer_angle`` degrees apart (seen from a pinhole of focal
   length equal to the image extent), the triplet is skipped and reported in
-  ``ViewGraphResult.skipped`` (forward motion along a corridor is the typical case).
+  ``ViewGraphResult.skipped`` (forward motion along a corridor is the typical case);
+* **relative-pose composition** (``ViewGraph(K=...)``: calibrated pairs, link type "pose") - for
+  views i < j < k: R_ik = R_jk R_ij and t_ik in the plane of R_jk t_ij and t_jk (the composed
+  translation for some scales), angles with noise ``link_sigma`` / f radians, f the mean focal length
+  of the three views (:func:`fhgraph.graph.links.pose_composition_factor`).
 
 Weighting. Each image observation enters every pair that uses it, so the pairwise data terms count
 it up to (track length - 1) times, which makes the linked covariances too small. With m the mean,

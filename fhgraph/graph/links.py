@@ -187,9 +187,9 @@ def _pose_error(keys, step, this, values, H):
 def pose_composition_factor(R_keys: tuple, t_keys: tuple, sigma_R: float, sigma_t: float):
     """Link the calibrated relative poses of views i < j < k (X_j = R_ij X_i + t_ij, |t| = 1):
     R_ik = R_jk R_ij (residual Log(R_ik^T R_jk R_ij), radians, noise sigma_R) and t_ik in the plane
-    of R_jk t_ij and t_jk, the composed translation for some positive scales (residual t_ik . ((R_jk
-    t_ij) x t_jk), noise sigma_t). R_keys, t_keys: the (ij, jk, ik) pairs' Rot3 and Unit3 keys. A
-    constraint between the pairs' models, not a new measurement."""
+    of R_jk t_ij and t_jk, where the composed translation lies for any scales (their signs are not
+    tested; residual t_ik . ((R_jk t_ij) x t_jk), noise sigma_t). R_keys, t_keys: the (ij, jk, ik)
+    pairs' Rot3 and Unit3 keys. A constraint between the pairs' models, not a new measurement."""
     keys = list(R_keys) + list(t_keys)
     noise = gtsam.noiseModel.Diagonal.Sigmas(np.array([sigma_R] * 3 + [sigma_t], dtype=float))
     return gtsam.CustomFactor(noise, keys, partial(_pose_error, keys, 1e-6))
