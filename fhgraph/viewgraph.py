@@ -307,9 +307,10 @@ class ViewGraph:
             links: which link types: "homography" (composition, the default), "transfer"
                 (epipolar) and, with K, "pose" (R_ik = R_jk R_ij and t_ik in the plane of R_jk t_ij
                 and t_jk, noise ``link_sigma`` / f radians, f the mean focal length of the three
-                views: an angle that moves a point by about link_sigma px); ``()`` for none: the pairs are then independent and get the same
-                estimates as per-pair :func:`fhgraph.estimate`. On the Corridor, homography links alone lowered the mean Zhang distance
-                to the calibrated F from 4.22 to 3.39 px, transfer links alone raised it to 4.73
+                views: an angle that moves a point by about link_sigma px); ``()`` for none: the
+                pairs are then independent and get the same estimates as per-pair
+                :func:`fhgraph.estimate`. On the Corridor, homography links alone lowered the mean
+                Zhang distance to the calibrated F from 4.22 to 3.39 px, transfer links alone raised it to 4.73
                 (106 of 165 triplets skipped as collinear), both gave 3.88; on synthetic arcs transfer
                 links also made F slightly worse, and they slow convergence.
             link_sigma: sigma of the composition links, pixels (default: the graph's sigma).
