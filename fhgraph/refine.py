@@ -394,8 +394,8 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs,
     (strength c_k and the turn of its directions; the along weights by less than 2%) or _RELIEF_ROUNDS
     solves. ``finish``: ``out`` stopped after _RELIEF_START_ITERATIONS; when no plane has relief it is
     solved on to the caller's tolerance (every other round already is). Also returns, for
-    relief="estimate", each plane called flat's along variance beyond the noise (the moment estimate, 0
-    if below it; normalized frame): what the estimate's covariance adds
+    relief="estimate", each plane called flat's along variance beyond the noise
+    (``ReliefEstimate.excess2``, 0 if below it; normalized frame): what the estimate's covariance adds
     (:class:`fhgraph.uncertainty.Solution`)."""
     data, s = problem.data, problem.frame.s
     masks = data.masks()[1]
@@ -437,8 +437,7 @@ def _relief(problem: PairProblem, out: SolveOutput, c: _Inputs,
         its += n
     unmodelled = {}
     if c.relief == "estimate":  # planes called flat: their along variance beyond the noise, for the covariance
-        unmodelled = {k: max(0.0, e.sum_b2 / e.dof_b - e.s2) for k, e in enumerate(ests)
-                      if k not in strength and e.dof_b > 0}
+        unmodelled = {k: e.excess2 for k, e in enumerate(ests) if k not in strength and e.dof_b > 0}
     return problem, out, its, applied, unmodelled
 
 

@@ -26,8 +26,9 @@ covariance then adds what that does to the estimate (the sandwich form for a mis
 with P the covariance above, A_i the whitened Jacobian rows of plane point i and dS_i the covariance
 of its whitened residual rows beyond the model's, Cov = P + P (sum_i A_i^T dS_i A_i) P, where
 dS_i = t_k^2 / sigma_k^2 (M_i u_i)(M_i u_i)^T, u_i the point's relief direction, M_i its weights, and
-t_k^2 the plane's along variance beyond its noise (the moment estimate, 0 when below it). A plane
-fitted with relief and every ``relief=0.0`` estimate are unchanged.
+t_k^2 the plane's along variance beyond its noise (``ReliefEstimate.excess2``: shrunk across the
+pair's planes like tau_k, 0 when below the noise). A plane fitted with relief and every
+``relief=0.0`` estimate are unchanged.
 """
 
 from __future__ import annotations

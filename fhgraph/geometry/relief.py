@@ -152,11 +152,12 @@ class ReliefEstimate:
     with; kept: n, the points that entered (after the gross-error trim); sum_b2, sum_a2, dof_b: the
     trimmed, truncation-corrected sums and n - fitted (for pooling across planes)."""
 
-    __slots__ = ("tau2", "s2", "statistic", "threshold", "kept", "sum_b2", "sum_a2", "dof_b")
+    __slots__ = ("tau2", "s2", "statistic", "threshold", "kept", "sum_b2", "sum_a2", "dof_b", "excess2")
 
-    def __init__(self, tau2, s2, statistic, threshold, kept, sum_b2=0.0, sum_a2=0.0, dof_b=0):
+    def __init__(self, tau2, s2, statistic, threshold, kept, sum_b2=0.0, sum_a2=0.0, dof_b=0, excess2=0.0):
         self.tau2, self.s2, self.statistic, self.threshold, self.kept = tau2, s2, statistic, threshold, kept
         self.sum_b2, self.sum_a2, self.dof_b = sum_b2, sum_a2, dof_b  # trimmed, truncation-corrected sums
+        self.excess2 = excess2  # the along variance beyond the noise whether or not the test passed (>= 0)
 
     @property
     def ratio2(self) -> float:
@@ -204,7 +205,7 @@ def estimate_relief(r: np.ndarray, u: np.ndarray, level: float = 0.99, fitted: i
     stat = sb2 / sa2 if sa2 > 0 else np.inf
     thr = _f_quantile(level, n - fitted, n)
     tau2 = sb2 - sa2 if stat > thr else 0.0
-    return ReliefEstimate(tau2, sa2, stat, thr, n, sb2 * (n - fitted), sa2 * n, n - fitted)
+    return ReliefEstimate(tau2, sa2, stat, thr, n, sb2 * (n - fitted), sa2 * n, n - fitted, max(0.0, sb2 - sa2))
 
 
 def estimate_reliefs(rs: list, us: list, level: float = 0.99, fitted: int = 3) -> list:
@@ -225,7 +226,9 @@ def estimate_reliefs(rs: list, us: list, level: float = 0.99, fitted: int = 3) -
     method of moments) each plane's log lambda_k is replaced by its posterior mean. A plane keeps
     tau_k = 0 unless its own test calls it not flat, so a flat plane stays flat with probability
     ``level`` whatever the other planes do; otherwise tau_k^2 = s^2 (lambda_k - 1) with the shrunk
-    lambda_k (0 if that is below 1). With one plane this is :func:`estimate_relief`."""
+    lambda_k (0 if that is below 1). Every plane's ``excess2`` is that shrunk value whether or not
+    its test passed (the covariance of a plane fitted as flat adds it). With one plane this is
+    :func:`estimate_relief` (``excess2`` the unshrunk moment estimate, 0 if negative)."""
     ests = [estimate_relief(r, u, level, fitted) for r, u in zip(rs, us)]
     ok = [e for e in ests if e.dof_b > 0 and e.sum_a2 > 0]
     if len(ok) < 2:
@@ -241,8 +244,9 @@ def estimate_reliefs(rs: list, us: list, level: float = 0.99, fitted: int = 3) -
     mu = math.log(sum(e.sum_b2 for e in ok) / sum(e.dof_b for e in ok) / s2)
     omega2 = max(0.0, float(np.mean((np.log(np.maximum(lam, 1e-300)) - mu) ** 2 - v)))
     for e in ok:
+        lk, vk = math.log(max(e.statistic, 1e-300)), 2.0 / e.dof_b + 2.0 / n_a
+        post = mu if omega2 == 0 else (lk / vk + mu / omega2) / (1.0 / vk + 1.0 / omega2)
+        e.excess2 = max(0.0, s2 * (math.exp(post) - 1.0))  # shrunk, for every plane (the covariance uses it)
         if e.tau2 > 0:
-            lk, vk = math.log(e.statistic), 2.0 / e.dof_b + 2.0 / n_a
-            post = mu if omega2 == 0 else (lk / vk + mu / omega2) / (1.0 / vk + 1.0 / omega2)
-            e.tau2 = max(0.0, s2 * (math.exp(post) - 1.0))
+            e.tau2 = e.excess2
     return ests

@@ -181,3 +181,19 @@ def test_displace_relief_gives_the_requested_rms_sampson_distance():
         rms = np.sqrt(np.mean(sampson_H(sc.H[k], project(sc.P1, X[m]), project(sc.P2, X[m]))))
         assert rms == pytest.approx(0.4, rel=1e-3)
     np.testing.assert_array_equal(X[sc.labels < 0], sc.X[sc.labels < 0])
+
+
+def test_excess_is_the_shrunk_relief_of_every_plane(rng):
+    """excess2 (what the covariance of a plane fitted as flat adds): tau2 where the test passed; for the
+    other planes the same shrunk estimate, which averages near 0 on flat pairs and near tau^2 on rough ones."""
+    flat, rough = [], []
+    for _ in range(300):
+        ests = estimate_reliefs(*zip(*[_gaussian_plane(rng, 20) for _ in range(3)]), 0.99, fitted=0)
+        flat += [e.excess2 for e in ests]
+        ests = estimate_reliefs(*zip(*[_gaussian_plane(rng, 20, tau=0.7) for _ in range(3)]), 0.99, fitted=0)
+        assert all(e.tau2 == e.excess2 for e in ests if e.tau2 > 0)
+        rough += [e.excess2 for e in ests if e.tau2 == 0]
+    # flat: only the positive part of the pooled log-ratio's noise, E max(0, exp(Z) - 1) for Z ~ N(0, 4 / 60)
+    z = np.random.default_rng(0).normal(scale=np.sqrt(4 / 60), size=200_000)
+    assert np.mean(flat) == pytest.approx(np.mean(np.maximum(0.0, np.exp(z) - 1.0)), rel=0.3)
+    assert len(rough) > 100 and np.mean(rough) == pytest.approx(0.49, rel=0.35)
