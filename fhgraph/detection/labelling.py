@@ -313,8 +313,14 @@ def energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_poin
     if not Hs:
         return found
 
+    errors: dict = {}  # id(H) -> (H, its Sampson errors): a refit keeps the unchanged planes' objects
+
     def data(H_list):
-        return _energy_data(hypothesis_errors(np.stack(H_list), X1, x2n) / sigma_n**2, F_ok, chi2_2)
+        new = [H for H in H_list if id(H) not in errors]
+        if new:
+            for H, e in zip(new, hypothesis_errors(np.stack(new), X1, x2n)):
+                errors[id(H)] = (H, e)  # H kept referenced, so that its id is not reused
+        return _energy_data(np.stack([errors[id(H)][1] for H in H_list]) / sigma_n**2, F_ok, chi2_2)
 
     ei, ej, w = neighbour_graph(Z, opts.neighbours, opts.smoothness)
     labels, Hs = minimize(data, fit, Hs, init, ei, ej, w, opts.label_cost, gen)

@@ -300,8 +300,15 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
     if Fn is not None and opts.compatible:
         e2 = left_null_vector(Fn)
         A = skew(e2) @ Fn
+    fits: dict = {}
+
     def fit(m):
-        return fit_plane(X1[m], x2n[m], A, e2, opts.refit) if m.sum() >= 4 else None
+        # the reassignment and the energy labelling refit planes whose matches did not change (a
+        # fifth of the fits): the same matches give the same H, so each set of matches is fitted once
+        key = m.tobytes()
+        if key not in fits:
+            fits[key] = fit_plane(X1[m], x2n[m], A, e2, opts.refit) if m.sum() >= 4 else None
+        return fits[key]
 
     found = _reassign(planes, X1, x2n, F_ok, t_H * s * s, min_points, width * s, opts.refinement_rounds, fit)
     if opts.labelling == "energy" and F_ok.sum() >= 3:

@@ -17,6 +17,25 @@ def hypothesis_errors(H: np.ndarray, X1: np.ndarray, x2: np.ndarray) -> np.ndarr
     :func:`fhgraph.geometry.sampson.sampson_H_stack`, with NaN and (rounding-)negative values, where H
     is degenerate at a match, made inf, so that such a match supports no hypothesis.
     """
+    H = np.asarray(H, dtype=float)
+    rows = max(1, _CHUNK_ELEMENTS // max(len(X1), 1))
+    if len(H) <= rows:
+        return _errors(H, X1, x2)
+    # in blocks of hypotheses, so that each temporary of sampson_H_stack stays below the allocator's
+    # mmap threshold (128 KiB): above it every temporary costs fresh pages, and a block of 100
+    # hypotheses at 400 matches took 3x as long as the same rows in blocks of 25 (same values: the
+    # errors of one hypothesis do not depend on the others)
+    out = np.empty((len(H), len(X1)))
+    for i in range(0, len(H), rows):
+        out[i:i + rows] = _errors(H[i:i + rows], X1, x2)
+    return out
+
+
+#: most elements (hypotheses x matches) of one block of :func:`hypothesis_errors` (80 KB of float64)
+_CHUNK_ELEMENTS = 10_000
+
+
+def _errors(H, X1, x2):
     e = sampson_H_stack(H, X1, x2)
     return np.where(np.isfinite(e) & (e >= 0), e, np.inf)
 
