@@ -149,7 +149,7 @@ def five_hundred(seeds=8):
 
 
 def backends(data, seeds=8):
-    orig = labelling.alpha_expansion
+    orig = labelling.MOVE_BACKEND
     same, times = 0, {"bk": 0.0, "scipy": 0.0}
     scenes = [(x1, x2) for x1, x2, _ in data.values()]
     scenes += [contaminated(seed, 0.3, n_good=350)[1:] for seed in range(seeds)]
@@ -157,7 +157,7 @@ def backends(data, seeds=8):
         for x1, x2 in scenes:
             res = {}
             for be in ("bk", "scipy"):
-                labelling.alpha_expansion = functools.partial(orig, backend=be)
+                labelling.MOVE_BACKEND = be
                 c = time.process_time()
                 r = fhgraph.estimate(x1, x2, None)
                 times[be] += time.process_time() - c
@@ -165,7 +165,7 @@ def backends(data, seeds=8):
             same += bool(np.array_equal(res["bk"].labels, res["scipy"].labels)
                          and np.array_equal(res["bk"].F, res["scipy"].F))
     finally:
-        labelling.alpha_expansion = orig
+        labelling.MOVE_BACKEND = orig
     return {"identical_scenes": same, "scenes": len(scenes), "synthetic": seeds,
             "bk_ms_per_scene": 1e3 * times["bk"] / len(scenes), "scipy_ms_per_scene": 1e3 * times["scipy"] / len(scenes)}
 

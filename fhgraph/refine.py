@@ -270,10 +270,13 @@ def _check(x1, x2, labels, method, sigma, parameterization, initial, options, pr
     robust = _check_robust(robust, method)
     relief = _check_relief(relief, method, ids)
     # the normalized 8-point F of all matches: the degeneracy test and the initialization share it
-    F8 = eight_point(x1, x2) if len(x1) >= 8 else None
+    # (neither needs it for a warm-started F without the test: the refits of the robust front end)
+    F8 = eight_point(x1, x2) if len(x1) >= 8 and degeneracy_test else None
     if degeneracy_test:
         _check_not_one_homography(x1, x2, ids, sigma, robust, F8)
     F0, H0 = _parse_initial(initial, ids)
+    if F8 is None and F0 is None and len(x1) >= 8:
+        F8 = eight_point(x1, x2)
     return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, relief, F0, H0, F8)
 
 

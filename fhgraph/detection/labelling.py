@@ -69,29 +69,67 @@ def neighbour_graph(Z: np.ndarray, k: int, smoothness: float):
 
 def energy(labels, D, ei, ej, w, label_cost: float, free: int) -> float:
     """E(L) above; ``free`` is the label ("no plane") that costs no label cost."""
-    data = float(D[labels, np.arange(D.shape[1])].sum())
-    smooth = float(np.sum(w[labels[ei] != labels[ej]]))
-    used = np.bincount(labels, minlength=max(free + 1, 1)) > 0
-    if 0 <= free < len(used):
-        used[free] = False
-    return data + smooth + label_cost * int(used.sum())
+    return _Labelling(labels, D, ei, ej).energy(w, label_cost, free)
 
 
-def _move_graph(labels, alpha: int, D, ei, ej, w):
+class _Labelling:
+    """What the energy, the moves and their bounds read of one labelling, computed once: the data
+    cost each match takes, the labels at both ends of every edge and which edges disagree
+    (:func:`minimize` evaluates several moves, bounds and energies per labelling); D None: no data
+    costs (for :func:`disagreement` alone)."""
+
+    def __init__(self, labels, D, ei, ej):
+        self.labels = labels
+        self.Dl = None if D is None else D[labels, np.arange(D.shape[1])]
+        self.lp, self.lq = labels[ei], labels[ej]
+        self.diff = self.lp != self.lq
+        self._V00 = self._used = None
+
+    def energy(self, w, label_cost: float, free: int) -> float:
+        data = float(self.Dl.sum())
+        smooth = float(np.sum(w[self.diff]))
+        used = np.bincount(self.labels, minlength=max(free + 1, 1)) > 0
+        if 0 <= free < len(used):
+            used[free] = False
+        return data + smooth + label_cost * int(used.sum())
+
+    def disagreement(self, ei, ej, w) -> np.ndarray:
+        n, d = len(self.labels), self.diff
+        return np.bincount(ei[d], w[d], n) + np.bincount(ej[d], w[d], n)
+
+    def V00(self, w):
+        if self._V00 is None:
+            self._V00 = w * self.diff
+        return self._V00
+
+    def used(self):
+        """(m, the (m,) mask of the labels in use), m = the largest label + 1."""
+        if self._used is None:
+            m = int(self.labels.max()) + 1
+            self._used = m, np.bincount(self.labels, minlength=m) > 0
+        return self._used
+
+
+def _move_graph(labels, alpha: int, D, ei, ej, w, state=None):
     """The s-t graph of one alpha-expansion move: integer t-link and pair capacities (Kolmogorov and
-    Zabih 2004), scaled from the energies (at most 1e4 units per unit of energy, total below 2^30)."""
+    Zabih 2004), scaled from the energies (at most 1e4 units per unit of energy, total below 2^30).
+    ``state``: the :class:`_Labelling` of ``labels`` with D, if known."""
     n = len(labels)
-    idx = np.arange(n)
-    lp, lq = labels[ei], labels[ej]
-    V00 = w * (lp != lq)
+    st = _Labelling(labels, D, ei, ej) if state is None else state
+    lp, lq = st.lp, st.lq
+    V00 = st.V00(w)
     V01 = w * (lp != alpha)
     V10 = w * (lq != alpha)
     # E = const + sum_i a_i x_i + sum_(i,j) (V01 + V10 - V00) (1 - x_i) x_j, with V11 = 0
-    a = D[alpha] - D[labels, idx] + np.bincount(ei, V10 - V00, n) - np.bincount(ej, V10, n)
+    a = D[alpha] - st.Dl + np.bincount(ei, V10 - V00, n) - np.bincount(ej, V10, n)
     pair = V01 + V10 - V00
     total = float(np.abs(a).sum() + pair.sum())
     scale = min(1e4, _MAX_CAPACITY / total) if total > 0 else 1.0
     return np.round(a * scale).astype(np.int64), np.round(pair * scale).astype(np.int64)
+
+
+#: the max-flow backend of the moves of :func:`minimize` (see :func:`alpha_expansion`)
+MOVE_BACKEND = "bk"
 
 
 def alpha_expansion(labels, alpha: int, D, ei, ej, w, backend: str = "bk") -> np.ndarray:
@@ -104,8 +142,13 @@ def alpha_expansion(labels, alpha: int, D, ei, ej, w, backend: str = "bk") -> np
     give the same labels: "bk", PyMaxflow's Boykov-Kolmogorov max-flow (``maxflow``, made for these
     graphs), or "scipy", ``scipy.sparse.csgraph.maximum_flow`` (Dinic; the reference, 5-6x slower).
     """
+    return _expand(labels, alpha, D, ei, ej, w, backend)
+
+
+def _expand(labels, alpha: int, D, ei, ej, w, backend: str, state=None) -> np.ndarray:
+    """:func:`alpha_expansion`, with the :class:`_Labelling` ``state`` of ``labels`` if known."""
     n = len(labels)
-    a, pair = _move_graph(labels, alpha, D, ei, ej, w)
+    a, pair = _move_graph(labels, alpha, D, ei, ej, w, state)
     if backend == "bk":
         import maxflow
 
@@ -154,9 +197,7 @@ def _sink_side_scipy(a, pair, ei, ej, n):
 
 def disagreement(labels, ei, ej, w) -> np.ndarray:
     """(n,) the summed weights of the edges at each match whose ends have different labels."""
-    n = len(labels)
-    disagree = labels[ei] != labels[ej]
-    return np.bincount(ei[disagree], w[disagree], n) + np.bincount(ej[disagree], w[disagree], n)
+    return _Labelling(labels, None, ei, ej).disagreement(ei, ej, w)
 
 
 def expansion_gain_bound(labels, alpha: int, D, ei, ej, w, label_cost: float, free: int, s=None) -> float:
@@ -169,15 +210,19 @@ def expansion_gain_bound(labels, alpha: int, D, ei, ej, w, label_cost: float, fr
     saves at most max(sum_k max(d_i, 0), sum_k d_i + beta). Lets :func:`minimize` skip the moves that
     it would reject, without changing its result. ``s``: :func:`disagreement` of ``labels``, if known.
     """
-    n = len(labels)
+    return _gain_bound(_Labelling(labels, D, ei, ej), alpha, D, ei, ej, w, label_cost, free, s)
+
+
+def _gain_bound(state, alpha: int, D, ei, ej, w, label_cost: float, free: int, s=None) -> float:
+    """:func:`expansion_gain_bound` of the labelling whose :class:`_Labelling` is ``state``."""
+    labels = state.labels
     if s is None:
-        s = disagreement(labels, ei, ej, w)
-    d = D[labels, np.arange(n)] - D[alpha] + s
+        s = state.disagreement(ei, ej, w)
+    d = state.Dl - D[alpha] + s
     d[labels == alpha] = 0.0
-    m = int(labels.max()) + 1
+    m, used = state.used()
     P = np.bincount(labels, np.maximum(d, 0.0), m)
     S = np.bincount(labels, d, m)
-    used = np.bincount(labels, minlength=m) > 0
     gain = P.copy()
     costly = used.copy()
     costly[[k for k in (alpha, free) if k < m]] = False
@@ -201,22 +246,28 @@ def minimize(data, fit, hypotheses: list, init: np.ndarray, ei, ej, w, label_cos
     free = K
     D = data(Hs)
     labels = np.where(init < 0, free, init).astype(np.int64)
-    en = energy(labels, D, ei, ej, w, label_cost, free)
+    # en is always the energy of (labels, D), and st their _Labelling: an unchanged labelling is
+    # not evaluated again (same arrays, same sums, the same decisions)
+    st = _Labelling(labels, D, ei, ej)
+    en = st.energy(w, label_cost, free)
     active = np.arange(K + 1)
     for rnd in range(max_rounds):
         start = en
-        s = disagreement(labels, ei, ej, w)
+        s = st.disagreement(ei, ej, w)
         if rnd > 0:  # PEARL: hypotheses left without support after a sweep are discarded
             active = np.union1d(np.unique(labels), [free])
         for alpha in gen.permutation(active):
             tol = 1e-9 * max(abs(en), 1.0)
-            if expansion_gain_bound(labels, int(alpha), D, ei, ej, w, label_cost, free, s) <= 0.5 * tol:
+            if _gain_bound(st, int(alpha), D, ei, ej, w, label_cost, free, s) <= 0.5 * tol:
                 continue  # no expansion of alpha can lower the energy: the move would be rejected
-            new = alpha_expansion(labels, int(alpha), D, ei, ej, w)
-            e_new = energy(new, D, ei, ej, w, label_cost, free)
+            new = _expand(labels, int(alpha), D, ei, ej, w, MOVE_BACKEND, st)
+            if np.array_equal(new, labels):
+                continue  # its energy is en: rejected
+            st_new = _Labelling(new, D, ei, ej)
+            e_new = st_new.energy(w, label_cost, free)
             if e_new < en - tol:  # label costs: an expansion must pay for a new plane
-                labels, en = new, e_new
-                s = disagreement(labels, ei, ej, w)
+                labels, en, st = new, e_new, st_new
+                s = st.disagreement(ei, ej, w)
         for k in np.unique(labels):  # drop planes whose label cost is not paid back
             if k == free:
                 continue
@@ -225,19 +276,22 @@ def minimize(data, fit, hypotheses: list, init: np.ndarray, ei, ej, w, label_cos
             Dk[k] = np.inf
             new = labels.copy()
             new[m] = np.argmin(Dk, axis=0)
-            e_new = energy(new, D, ei, ej, w, label_cost, free)
+            st_new = _Labelling(new, D, ei, ej)
+            e_new = st_new.energy(w, label_cost, free)
             if e_new < en:
-                labels, en = new, e_new
+                labels, en, st = new, e_new, st_new
         refits = list(Hs)
         for k in np.unique(labels):
             if k != free:
                 H = fit(labels == k)
                 if H is not None:
                     refits[k] = H
-        D_new = data(refits)
-        e_new = energy(labels, D_new, ei, ej, w, label_cost, free)
-        if e_new < en:  # least-squares refits need not lower the truncated costs: kept only when they do
-            Hs, D, en = refits, D_new, e_new
+        if any(H is not H_old for H, H_old in zip(refits, Hs)):  # else D_new = D: the same energy
+            D_new = data(refits)
+            st_new = _Labelling(labels, D_new, ei, ej)
+            e_new = st_new.energy(w, label_cost, free)
+            if e_new < en:  # least-squares refits need not lower the truncated costs: kept only when they do
+                Hs, D, en, st = refits, D_new, e_new, st_new
         if en >= start - 1e-9 * max(abs(start), 1.0):
             break
     return np.where(labels == free, -1, labels), Hs
