@@ -27,6 +27,15 @@ from ..geometry import (
 __all__ = ["compatible_batch", "compatible_fit", "compatible_homography", "dlt4_batch", "dlt_fit", "fit_plane"]
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross of 3-vectors along the last axis (broadcast), written out: numpy's own does the same
+    products and differences in the same order (the same values) with several times its overhead on
+    the small batches of plane detection."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def compatible_batch(A: np.ndarray, e2: np.ndarray, X1: np.ndarray, X2: np.ndarray):
     """Compatible H (K, 3, 3) from K triples of homogeneous points X1, X2 (K, 3, 3), and validity (K,).
 
@@ -34,8 +43,8 @@ def compatible_batch(A: np.ndarray, e2: np.ndarray, X1: np.ndarray, X2: np.ndarr
     triple is invalid when its view-1 points are collinear (M singular) or a view-2 point is at the
     epipole (no constraint).
     """
-    c = np.cross(X2, X1 @ A.T)
-    d = np.cross(X2, e2)
+    c = _cross(X2, X1 @ A.T)
+    d = _cross(X2, e2)
     dd = np.einsum("kij,kij->ki", d, d)
     scale = np.einsum("kij,kij->ki", X2, X2) * float(e2 @ e2)
     ok = np.all(dd > 1e-12 * scale, axis=1)
@@ -57,8 +66,8 @@ def compatible_fit(A: np.ndarray, e2: np.ndarray, X1: np.ndarray, x2: np.ndarray
     Returns None when the matches do not determine v.
     """
     X2 = np.column_stack([x2, np.ones(len(x2))])
-    c = np.cross(X2, X1 @ A.T)
-    d = np.cross(X2, e2)
+    c = _cross(X2, X1 @ A.T)
+    d = _cross(X2, e2)
     dd = np.einsum("ij,ij->i", d, d)
     use = dd > 1e-12 * np.einsum("ij,ij->i", X2, X2) * float(e2 @ e2)
     if use.sum() < 3:

@@ -46,8 +46,24 @@ __all__ = ["neighbour_graph", "alpha_expansion", "energy", "disagreement", "expa
 _MAX_CAPACITY = 2**30  # the capacities are C ints (both backends); the total flow must fit too
 
 
+#: the last graph built by :func:`neighbour_graph`: (its arguments, its edges)
+_LAST_GRAPH: tuple = ((), ())
+
+
 def neighbour_graph(Z: np.ndarray, k: int, smoothness: float):
     """Edges (i, j, w) of the symmetric k-nearest-neighbour graph of the rows of Z (n, d), i < j."""
+    global _LAST_GRAPH
+    Z = np.asarray(Z)
+    # fhgraph.estimate(labels=None) asks twice for the graph of the same matches (the plane search
+    # and the re-assignment): the last one is kept (copies handed out, so callers cannot alter it)
+    key = (Z.dtype.str, Z.shape, Z.tobytes(), k, smoothness)
+    last = _LAST_GRAPH
+    if last[0] != key:
+        last = _LAST_GRAPH = (key, _neighbour_graph(Z, k, smoothness))
+    return tuple(a.copy() for a in last[1])
+
+
+def _neighbour_graph(Z, k, smoothness):
     from scipy.spatial import cKDTree
 
     n = len(Z)

@@ -21,23 +21,26 @@ def hypothesis_errors(H: np.ndarray, X1: np.ndarray, x2: np.ndarray) -> np.ndarr
     rows = max(1, _CHUNK_ELEMENTS // max(len(X1), 1))
     if len(H) <= rows:
         return _errors(H, X1, x2)
-    # in blocks of hypotheses, so that each temporary of sampson_H_stack stays below the allocator's
-    # mmap threshold (128 KiB): above it every temporary costs fresh pages, and a block of 100
-    # hypotheses at 400 matches took 3x as long as the same rows in blocks of 25 (same values: the
-    # errors of one hypothesis do not depend on the others)
+    # in blocks of hypotheses: the dozen temporaries of sampson_H_stack for 100 hypotheses at a
+    # thousand matches or more (AdelaideRMF-H) are near a megabyte each, beyond the caches and fresh
+    # pages from the allocator every time (measured: AdelaideRMF-H 88 -> 84 ms per scene; same
+    # values: the errors of one hypothesis do not depend on the others)
     out = np.empty((len(H), len(X1)))
     for i in range(0, len(H), rows):
         out[i:i + rows] = _errors(H[i:i + rows], X1, x2)
     return out
 
 
-#: most elements (hypotheses x matches) of one block of :func:`hypothesis_errors` (80 KB of float64)
-_CHUNK_ELEMENTS = 10_000
+#: most elements (hypotheses x matches) of one block of :func:`hypothesis_errors` (320 KB of float64)
+_CHUNK_ELEMENTS = 40_000
 
 
 def _errors(H, X1, x2):
     e = sampson_H_stack(H, X1, x2)
-    return np.where(np.isfinite(e) & (e >= 0), e, np.inf)
+    bad = e >= 0  # False for NaN and negative values; +inf stays inf
+    np.logical_not(bad, out=bad)
+    np.copyto(e, np.inf, where=bad)  # in place: a third of the time of np.where(...)
+    return e
 
 
 def spread(x: np.ndarray) -> float:
