@@ -3,9 +3,11 @@ spread of a plane's points (a line of points is no plane)."""
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
-from ..geometry.sampson import sampson_H_stack
+from ..geometry.sampson import STACK_WORK, sampson_H_stack_into
 
 __all__ = ["hypothesis_errors", "spread"]
 
@@ -18,29 +20,35 @@ def hypothesis_errors(H: np.ndarray, X1: np.ndarray, x2: np.ndarray) -> np.ndarr
     is degenerate at a match, made inf, so that such a match supports no hypothesis.
     """
     H = np.asarray(H, dtype=float)
-    rows = max(1, _CHUNK_ELEMENTS // max(len(X1), 1))
-    if len(H) <= rows:
-        return _errors(H, X1, x2)
-    # in blocks of hypotheses: the dozen temporaries of sampson_H_stack for 100 hypotheses at a
-    # thousand matches or more (AdelaideRMF-H) are near a megabyte each, beyond the caches and fresh
-    # pages from the allocator every time (measured: AdelaideRMF-H 88 -> 84 ms per scene; same
-    # values: the errors of one hypothesis do not depend on the others)
-    out = np.empty((len(H), len(X1)))
-    for i in range(0, len(H), rows):
-        out[i:i + rows] = _errors(H[i:i + rows], X1, x2)
+    K, n = len(H), len(X1)
+    rows = max(1, min(K, _CHUNK_ELEMENTS // max(n, 1)))
+    # in blocks of hypotheses, with the temporaries in this thread's work arrays: fresh ones for
+    # every block (a dozen arrays of up to a megabyte at 100 hypotheses) cost new pages from the
+    # allocator each time, which took as long as the arithmetic (same values: the errors of one
+    # hypothesis do not depend on the others)
+    work, h = _work_arrays(rows * n)
+    out = np.empty((K, n))
+    for i in range(0, K, rows):
+        block = H[i:i + rows]
+        k = len(block)
+        e = sampson_H_stack_into(block, X1, x2, out[i:i + k], work, h[:k * 3 * n].reshape(k, 3, n))
+        bad = e >= 0  # False for NaN and negative values; +inf stays inf
+        np.logical_not(bad, out=bad)
+        np.copyto(e, np.inf, where=bad)  # in place: a third of the time of np.where(...)
     return out
 
 
-#: most elements (hypotheses x matches) of one block of :func:`hypothesis_errors` (320 KB of float64)
-_CHUNK_ELEMENTS = 40_000
+#: most elements (hypotheses x matches) of one block of :func:`hypothesis_errors` (160 KB of float64)
+_CHUNK_ELEMENTS = 20_000
+
+_WORK = threading.local()
 
 
-def _errors(H, X1, x2):
-    e = sampson_H_stack(H, X1, x2)
-    bad = e >= 0  # False for NaN and negative values; +inf stays inf
-    np.logical_not(bad, out=bad)
-    np.copyto(e, np.inf, where=bad)  # in place: a third of the time of np.where(...)
-    return e
+def _work_arrays(size: int):
+    """This thread's work arrays for :func:`sampson_H_stack_into` of ``size`` elements (K n) or more."""
+    if getattr(_WORK, "size", 0) < size:
+        _WORK.size, _WORK.arrays = size, (np.empty((STACK_WORK, size)), np.empty(3 * size))
+    return _WORK.arrays
 
 
 def spread(x: np.ndarray) -> float:

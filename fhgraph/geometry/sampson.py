@@ -19,7 +19,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["EpipolarTerm", "HomographyTerm", "HomographyTerms", "plane_groups", "epipolar_residuals",
-           "homography_residuals", "sampson_F", "sampson_H", "sampson_H_batch", "sampson_H_stack"]
+           "homography_residuals", "sampson_F", "sampson_H", "sampson_H_batch", "sampson_H_stack",
+           "sampson_H_stack_into"]
 
 
 # Below this many points a term stores, for each of the 9 entries of vec(M), the quantities that are
@@ -350,34 +351,51 @@ def sampson_H_stack(H: np.ndarray, X1: np.ndarray, x2: np.ndarray) -> np.ndarray
     once with few temporaries (RANSAC scores thousands of them).
     """
     H = np.asarray(H, dtype=float)
+    K, n = len(H), len(X1)
+    return sampson_H_stack_into(H, X1, x2, np.empty((K, n)), np.empty((STACK_WORK, K * n)), np.empty((K, 3, n)))
+
+
+#: rows of the work array of :func:`sampson_H_stack_into`
+STACK_WORK = 10
+
+
+def sampson_H_stack_into(H: np.ndarray, X1: np.ndarray, x2: np.ndarray, out: np.ndarray, work: np.ndarray,
+                         h: np.ndarray) -> np.ndarray:
+    """:func:`sampson_H_stack` (H a float array) into ``out`` (K, n), with every temporary in given
+    float64 arrays: ``work`` (STACK_WORK, >= K n) and ``h`` (K, 3, n), C-contiguous; returns ``out``.
+    The same operations in the same order (the same values): callers that score many blocks of
+    hypotheses reuse the arrays instead of taking fresh memory for each block."""
+    K, n = len(H), len(X1)
+    E2, P1, P2, Q1, Q2, HH, T, A, B, C = (work[i, :K * n].reshape(K, n) for i in range(STACK_WORK))
+    E1 = out
     u, v = x2[:, 0], x2[:, 1]
-    h = H @ X1.T  # (K, 3, n)
+    np.matmul(H, X1.T, out=h)  # (K, 3, n)
     h1, h2, h3 = h[:, 0], h[:, 1], h[:, 2]
-    e1 = v * h3
+    e1 = np.multiply(v, h3, out=E1)
     e1 -= h2
-    e2 = u * h3
+    e2 = np.multiply(u, h3, out=E2)
     np.subtract(h1, e2, out=e2)
     H20, H21 = H[:, 2, 0:1], H[:, 2, 1:2]
-    p1 = v * H20
+    p1 = np.multiply(v, H20, out=P1)
     p1 -= H[:, 1, 0:1]
-    p2 = v * H21
+    p2 = np.multiply(v, H21, out=P2)
     p2 -= H[:, 1, 1:2]
-    q1 = u * H20
+    q1 = np.multiply(u, H20, out=Q1)
     np.subtract(H[:, 0, 0:1], q1, out=q1)
-    q2 = u * H21
+    q2 = np.multiply(u, H21, out=Q2)
     np.subtract(H[:, 0, 1:2], q2, out=q2)
-    hh = h3 * h3
-    a = p1 * p1
-    a += p2 * p2
+    hh = np.multiply(h3, h3, out=HH)
+    a = np.multiply(p1, p1, out=A)
+    a += np.multiply(p2, p2, out=T)
     a += hh
-    b = p1 * q1
-    b += p2 * q2
-    c = q1 * q1
-    c += q2 * q2
+    b = np.multiply(p1, q1, out=B)
+    b += np.multiply(p2, q2, out=T)
+    c = np.multiply(q1, q1, out=C)
+    c += np.multiply(q2, q2, out=T)
     c += hh
     with np.errstate(divide="ignore", invalid="ignore"):
-        ba = b / a
-        w = ba * e1
+        ba = np.divide(b, a, out=P1)
+        w = np.multiply(ba, e1, out=P2)
         np.subtract(e2, w, out=w)
         e1 *= e1
         e1 /= a
