@@ -122,7 +122,8 @@ class PlaneSearch:
             if not ok.any():
                 continue
             err = hypothesis_errors(H[ok], self.X1, self.x2)
-            cost = np.minimum(err, self.t).sum(axis=1)
+            err = np.minimum(err, self.t, out=err)  # in place; min(e, t) < t exactly where e < t
+            cost = err.sum(axis=1)
             j = int(np.argmin(cost))
             if cost[j] < best[2]:
                 # LO-RANSAC: every new best sample is refined at once
