@@ -12,7 +12,7 @@ import numpy as np
 
 from . import detection as det
 from .options import SolverOptions
-from .refine import estimate_labelled
+from .refine import estimate_F_only
 
 __all__ = ["detect_planes", "refine_F", "robust_sigma"]
 
@@ -21,9 +21,9 @@ def refine_F(x1, x2, F0=None) -> np.ndarray:
     """F (3, 3) in pixels by Sampson LM on all the matches x1, x2 (N, 2) (``fhgraph.estimate`` with
     ``method="separate"`` and no planes), from F0 (3, 3) when given (else from the 8-point F). Raises
     ValueError (DegenerateError included) when it cannot."""
-    return estimate_labelled(x1, x2, np.full(len(x1), -1), method="separate", sigma=1.0, parameterization="reduced",
-                             options=SolverOptions(), initial=None if F0 is None else {"F": F0},
-                             degeneracy_test=False).F  # a refit of the robust F: the estimate tests planarity
+    # estimate_labelled(..., degeneracy_test=False).F: a refit of the robust F (the estimate tests
+    # planarity), without the residuals and costs of a full result
+    return estimate_F_only(x1, x2, F0, SolverOptions())
 
 
 def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes: int | None = None,

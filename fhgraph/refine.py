@@ -568,6 +568,21 @@ def estimate_labelled(x1, x2, labels, *, method: str, sigma, parameterization: s
     return _result(c, params0, _refine(problem, params0, c))
 
 
+def estimate_F_only(x1, x2, F0, options: SolverOptions) -> np.ndarray:
+    """``estimate_labelled(x1, x2, all -1, method="separate", sigma=1.0, initial={"F": F0} (or None),
+    degeneracy_test=False).F``: the same steps to the same F, without the rest of the result
+    (residuals, costs, epipole; the refits of the robust front end use F alone). Raises as
+    :func:`estimate_labelled` does."""
+    c = _check(x1, x2, np.full(len(x1), -1), "separate", 1.0, "reduced", None if F0 is None else {"F": F0},
+               options, None, None, 0.0, degeneracy_test=False)
+    F0, Hs = _linear_estimates(c)
+    problem, params0 = _initialize(c, F0, Hs)
+    ref = _refine(problem, params0, c)
+    Fn, _ = ref.problem.FH(ref.problem.read(ref.out.values))
+    ref.problem.data.release()
+    return ref.problem.frame.F_to_pixels(Fn)
+
+
 def estimate_homography(x1, x2, *, method: str = "lm", sigma=1.0, initial=None, options=None) -> HomographyResult:
     """Estimate one homography x2 ~ H x1 from (N, 2) pixel matches, N >= 4.
 
