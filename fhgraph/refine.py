@@ -270,10 +270,13 @@ def _check(x1, x2, labels, method, sigma, parameterization, initial, options, pr
     robust = _check_robust(robust, method)
     relief = _check_relief(relief, method, ids)
     # the normalized 8-point F of all matches: the degeneracy test and the initialization share it
-    F8 = eight_point(x1, x2) if len(x1) >= 8 else None
+    # (neither needs it for a warm-started F without the test: the refits of the robust front end)
+    F8 = eight_point(x1, x2) if len(x1) >= 8 and degeneracy_test else None
     if degeneracy_test:
         _check_not_one_homography(x1, x2, ids, sigma, robust, F8)
     F0, H0 = _parse_initial(initial, ids)
+    if F8 is None and F0 is None and len(x1) >= 8:
+        F8 = eight_point(x1, x2)
     return _Inputs(x1, x2, labels, ids, method, model, sigma, options, priors, robust, relief, F0, H0, F8)
 
 
@@ -562,6 +565,21 @@ def estimate_labelled(x1, x2, labels, *, method: str, sigma, parameterization: s
         return _linear_result(c, F0, Hs)
     problem, params0 = _initialize(c, F0, Hs)
     return _result(c, params0, _refine(problem, params0, c))
+
+
+def estimate_F_only(x1, x2, F0, options: SolverOptions) -> np.ndarray:
+    """``estimate_labelled(x1, x2, all -1, method="separate", sigma=1.0, initial={"F": F0} (or None),
+    degeneracy_test=False).F``: the same steps to the same F, without the rest of the result
+    (residuals, costs, epipole; the refits of the robust front end use F alone). Raises as
+    :func:`estimate_labelled` does."""
+    c = _check(x1, x2, np.full(len(x1), -1), "separate", 1.0, "reduced", None if F0 is None else {"F": F0},
+               options, None, None, 0.0, degeneracy_test=False)
+    F0, Hs = _linear_estimates(c)
+    problem, params0 = _initialize(c, F0, Hs)
+    ref = _refine(problem, params0, c)
+    Fn, _ = ref.problem.FH(ref.problem.read(ref.out.values))
+    ref.problem.data.release()
+    return ref.problem.frame.F_to_pixels(Fn)
 
 
 def estimate_homography(x1, x2, *, method: str = "lm", sigma=1.0, initial=None, options=None) -> HomographyResult:

@@ -122,7 +122,8 @@ class PlaneSearch:
             if not ok.any():
                 continue
             err = hypothesis_errors(H[ok], self.X1, self.x2)
-            cost = np.minimum(err, self.t).sum(axis=1)
+            err = np.minimum(err, self.t, out=err)  # in place; min(e, t) < t exactly where e < t
+            cost = err.sum(axis=1)
             j = int(np.argmin(cost))
             if cost[j] < best[2]:
                 # LO-RANSAC: every new best sample is refined at once
@@ -300,8 +301,15 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
     if Fn is not None and opts.compatible:
         e2 = left_null_vector(Fn)
         A = skew(e2) @ Fn
+    fits: dict = {}
+
     def fit(m):
-        return fit_plane(X1[m], x2n[m], A, e2, opts.refit) if m.sum() >= 4 else None
+        # the reassignment and the energy labelling refit planes whose matches did not change (a
+        # fifth of the fits): the same matches give the same H, so each set of matches is fitted once
+        key = m.tobytes()
+        if key not in fits:
+            fits[key] = fit_plane(X1[m], x2n[m], A, e2, opts.refit) if m.sum() >= 4 else None
+        return fits[key]
 
     found = _reassign(planes, X1, x2n, F_ok, t_H * s * s, min_points, width * s, opts.refinement_rounds, fit)
     if opts.labelling == "energy" and F_ok.sum() >= 3:
