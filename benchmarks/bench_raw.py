@@ -202,7 +202,10 @@ def scale(ms):
 
 
 def default_sigma(data):
-    out = {}
+    """Misclassification, the F's median Sampson distance on the hand-labelled inliers and CPU time per
+    setting. A scene where an estimate reports no F (Status.HOMOGRAPHY_ONLY: one homography and no
+    parallax, AdelaideRMF-H's single-plane scenes) is left out of every F mean, MAGSAC++'s included."""
+    out, per = {}, {}
     for label, kw in (("sigma=1", {"sigma": 1.0}), ("sigma='estimate'", {"sigma": "estimate"}),
                       ("sigma='auto' (default)", {})):
         err, med, cpu = [], [], []
@@ -211,15 +214,20 @@ def default_sigma(data):
             r = fhgraph.estimate(x1, x2, None, rng=0, **kw)
             cpu.append(time.process_time() - c)
             err.append(ba.misclassification(r.labels, lab))
-            med.append(float(np.median(np.sqrt(sampson_F(r.F, x1[lab > 0], x2[lab > 0])))))
-        out[label] = {"misclassification_pct": 100 * float(np.mean(err)), "F_median_sampson_px": float(np.mean(med)),
-                      "cpu_ms": 1e3 * float(np.mean(cpu))}
+            med.append(None if r.F is None else float(np.median(np.sqrt(sampson_F(r.F, x1[lab > 0], x2[lab > 0])))))
+        per[label] = med
+        out[label] = {"misclassification_pct": 100 * float(np.mean(err)), "cpu_ms": 1e3 * float(np.mean(cpu))}
     med = []
     for x1, x2, lab in data.values():
         F, _ = cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, 2.576, 0.999, 10000)
         med.append(float(np.median(np.sqrt(sampson_F(F, x1[lab > 0], x2[lab > 0])))))
-    out["OpenCV MAGSAC++"] = {"misclassification_pct": None, "F_median_sampson_px": float(np.mean(med)),
-                              "cpu_ms": None}
+    per["OpenCV MAGSAC++"] = med
+    out["OpenCV MAGSAC++"] = {"misclassification_pct": None, "cpu_ms": None}
+    common = [s for s in range(len(med)) if all(v[s] is not None for v in per.values())]
+    for label, v in per.items():
+        out[label]["F_median_sampson_px"] = float(np.mean([v[s] for s in common]))
+        out[label]["scenes_without_F"] = int(sum(x is None for x in v))
+    out["F_scenes"] = len(common)
     return out
 
 
@@ -283,13 +291,18 @@ def markdown(res) -> str:
           "(`AUTO_SUPPORT_DIVISOR`). On AdelaideRMF-H (N <= 2084) the support rule never applies (8 for "
           "N <= 4000); the cost scaling applies to bonhall (1068) and unihouse (2084) only, and left the mean "
           "misclassification unchanged (5.48% with and without, 2 runs; 5.87% with n / 500).", ""]
+    ds = res["default_sigma"]
     L += ["## 5. The default sigma on AdelaideRMF-H (1 run)", "",
-          "| setting | misclassification % | F: median Sampson px of hand inliers (mean over scenes) | CPU ms |",
-          "|:---|---:|---:|---:|"]
-    for k, v in res["default_sigma"].items():
+          f"F means over the {ds['F_scenes']} scenes where every row reports an F (a scene where one homography "
+          "holds the matches with no parallax off it gets Status.HOMOGRAPHY_ONLY and no F).", "",
+          "| setting | misclassification % | F: median Sampson px of hand inliers (mean over scenes) | scenes without F "
+          "| CPU ms |", "|:---|---:|---:|---:|---:|"]
+    for k, v in ds.items():
+        if k == "F_scenes":
+            continue
         mis = "-" if v["misclassification_pct"] is None else f"{v['misclassification_pct']:.2f}"
         cpu = "-" if v["cpu_ms"] is None else f"{v['cpu_ms']:.0f}"
-        L.append(f"| {k} | {mis} | {v['F_median_sampson_px']:.4f} | {cpu} |")
+        L.append(f"| {k} | {mis} | {v['F_median_sampson_px']:.4f} | {v['scenes_without_F']} | {cpu} |")
     L += ["", "'auto': the noise sigma is measured (`robust_sigma`); planes and outliers are sought at "
           "max(sigma, 1 px) (`AUTO_PLANE_SIGMA`); after each refinement every plane k is re-assigned at "
           "its own tolerance sigma^2 + tau_k^2 (`fhgraph.detection.plane_tolerances`: the robust excess of "
