@@ -7,8 +7,9 @@
    scene degenerate for an estimator is redrawn). Each by SIMU (``method="joint"``, the paper's
    model), LM (``method="separate"``) and RELIEF (``method="joint", relief="estimate"``). Errors on
    the noise-free points: F by eq. (18) (one per scene), H by eq. (17) against the plane's own
-   homography (one per plane). Medians, the ratios of the medians RELIEF / LM and RELIEF / SIMU with
-   95% paired bootstrap intervals (trials resampled), and the share of planes whose tau_k stayed 0
+   homography (one per plane: the distance of H x to H_true x over the plane's noise-free points x of
+   view 1; their view-2 points carry the relief, which no estimate of H can remove). Medians, the
+   ratios of the medians RELIEF / LM and RELIEF / SIMU with 95% paired bootstrap intervals (trials resampled), and the share of planes whose tau_k stayed 0
    (at tau = 0: the flat planes called flat).
 2. **Covariance under relief.** For ``--mc-scenes`` scenes of 2 planes with relief tau = 0, sigma and 2 sigma,
    ``--draws`` draws of fresh relief and noise around one fixed geometry
@@ -71,6 +72,11 @@ METHODS = {"SIMU": {"method": "joint"}, "LM": {"method": "separate"},
 SEQUENCES = {"vgg_corridor": None, "vgg_wadham_college": (1024, 768), "vgg_merton_college_2": (1024, 768)}
 
 
+def _transfer(H, x):
+    y = np.column_stack([x, np.ones(len(x))]) @ np.asarray(H, dtype=float).T
+    return y[:, :2] / y[:, 2:3]
+
+
 def _trial(n, tau, key):
     for attempt in range(100):
         sc = simulate(n, sigma=SIGMA, relief=tau * SIGMA, rng=np.random.default_rng([*key, attempt]))
@@ -80,9 +86,11 @@ def _trial(n, tau, key):
             continue
         out = {}
         for m, r in rs.items():
+            # H against the plane's true homography (the eq. (17) target): its transfers of the
+            # plane's noise-free points, not those points in view 2, which carry the relief itself
             out[m] = {"F": epipolar_error(r.F, sc.x1_true, sc.x2_true),
-                      "H": [transfer_error(r.H[k], sc.x1_true[sc.labels == k], sc.x2_true[sc.labels == k])
-                            for k in sorted(r.H)]}
+                      "H": [transfer_error(r.H[k], sc.x1_true[sc.labels == k],
+                                           _transfer(sc.H[k], sc.x1_true[sc.labels == k])) for k in sorted(r.H)]}
         out["relief"] = [rs["RELIEF"].relief[k] for k in sorted(rs["RELIEF"].relief)]
         return out, attempt
     raise RuntimeError("100 degenerate scenes in a row")
