@@ -63,7 +63,7 @@ import numpy as np
 
 from . import _checks as chk
 from .errors import DegenerateError
-from .geometry import sampson_F, sampson_H
+from .geometry import left_null_vector, sampson_F, sampson_H
 from .options import SolverOptions, as_options
 from .detection import (
     NO_PLANE,
@@ -320,7 +320,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                             _min_support(n_sub))
         if near is not None:
             onH = np.zeros(n, bool)
-            onH[np.flatnonzero(sub)] = near  # _one_homography refits it and takes all the matches within t_H
+            onH[np.flatnonzero(sub)] = near  # _one_homography refits H on them, then takes every match within t_H
             return _one_homography(x1, x2, onH, method=method, sigma=sigma, parameterization=parameterization,
                                    options=options, priors=priors, robust=robust, relief=relief, calib=calib,
                                    t_H=t_H)
@@ -421,8 +421,8 @@ def _no_parallax(x1, x2, on, F, t_F, t_H, opts, min_points):
     matches within t_H of that homography: one homography, the other matches wrong."""
     H = dlt_fit(x1[on], x2[on])
     near = sampson_H(H, x1, x2) < t_H
-    e2 = np.linalg.svd(F.T)[2][-1]  # F^T e2 = 0
-    nfa, par = parallax_log10_nfa(H, x1[~near], x2[~near], t_F, np.random.default_rng(0), epipoles=e2)
+    nfa, par = parallax_log10_nfa(H, x1[~near], x2[~near], t_F, np.random.default_rng(0),
+                                  epipoles=left_null_vector(F))  # F^T e2 = 0
     significant = nfa <= math.log10(opts.max_nfa if opts.max_nfa is not None else 1.0)
     return None if significant and par.sum() >= min_points else near
 

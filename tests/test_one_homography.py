@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 import fhgraph
-from fhgraph.geometry import project
 from fhgraph.geometry.essential import rotation_angle_deg
 from fhgraph.metrics import transfer_error
 from fhgraph.simulate import simulate
+from scenes import K_ROTATION, pure_rotation
 
-K = np.array([[500.0, 0, 256], [0, 500, 256], [0, 0, 1]])
+K = K_ROTATION
 
 
 def _wrong(x2, n_bad, rng):
@@ -21,11 +21,7 @@ def _wrong(x2, n_bad, rng):
 
 def _rotation(seed, n=200, n_bad=5, sigma=0.3):
     rng = np.random.default_rng(seed)
-    X = rng.uniform(-1, 1, (n, 3)) + [0, 0, 8]
-    a = 0.05
-    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-    x1 = project(K @ np.hstack([np.eye(3), np.zeros((3, 1))]), X) + sigma * rng.normal(size=(n, 2))
-    x2 = project(K @ np.hstack([R, np.zeros((3, 1))]), X) + sigma * rng.normal(size=(n, 2))
+    x1, x2, _, R = pure_rotation(rng, n, sigma)
     return x1, _wrong(x2, n_bad, rng), R
 
 

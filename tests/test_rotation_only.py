@@ -4,19 +4,12 @@ import numpy as np
 import pytest
 
 import fhgraph
-from fhgraph.geometry import project
+from scenes import pure_rotation
 
 
 @pytest.fixture(scope="module")
 def rotation():
-    rng = np.random.default_rng(0)
-    X = rng.uniform(-1, 1, (60, 3)) + [0, 0, 8]
-    K = np.array([[500.0, 0, 256], [0, 500, 256], [0, 0, 1]])
-    a = 0.05
-    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-    x1 = project(K @ np.hstack([np.eye(3), np.zeros((3, 1))]), X) + 0.3 * rng.normal(size=(60, 2))
-    x2 = project(K @ np.hstack([R, np.zeros((3, 1))]), X) + 0.3 * rng.normal(size=(60, 2))
-    return x1, x2, K, R
+    return pure_rotation(np.random.default_rng(0), 60, 0.3)
 
 
 def test_rotation_only_result_answers_every_query(rotation):

@@ -110,15 +110,9 @@ def test_calibrated_graph_arguments_are_checked():
 
 
 def test_a_pure_rotation_pair_is_refused_with_its_reason():
-    from fhgraph.geometry import project
+    from scenes import pure_rotation
 
-    rng = np.random.default_rng(0)
-    X = rng.uniform(-1, 1, (80, 3)) + [0, 0, 8]
-    K = np.array([[500.0, 0, 256], [0, 500, 256], [0, 0, 1]])
-    a = 0.05
-    R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-    x1 = project(K @ np.hstack([np.eye(3), np.zeros((3, 1))]), X) + 0.3 * rng.normal(size=(80, 2))
-    x2 = project(K @ np.hstack([R, np.zeros((3, 1))]), X) + 0.3 * rng.normal(size=(80, 2))
+    x1, x2, K, _ = pure_rotation(np.random.default_rng(0), 80, 0.3)
     g = fhgraph.ViewGraph(sigma=0.3, K=K)
     g.add_pair(0, 1, x1, x2, -np.ones(80, int))
     with pytest.raises(fhgraph.DegenerateError, match=r"pair \(0, 1\): a pure rotation"):
