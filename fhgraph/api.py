@@ -47,8 +47,15 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    fewer than max(``AUTO_MIN_POINTS``, N / ``AUTO_SUPPORT_DIVISOR``) matches are dissolved (8 up to
    N = 4000, 200 at 10^5). Steps 4-5 repeat while the labels change and the total score drops
    (``reassignment_rounds``, 5).
-6. With "auto", F and the H_k are refined once more on the inliers within sigma^2 chi2_1(level) of
-   the measured noise (planes left with fewer than 8 such matches keep all theirs).
+6. With "auto", F and the H_k are refined once more at the measured noise: on the matches within
+   sigma^2 chi2_1(level) of the robust F found at that noise while measuring it (step 0), each plane
+   by its flat core at the noise (:func:`fhgraph.detection.plane_cores`: the largest set of its
+   matches that one homography compatible with F explains within sigma^2 chi2_2(level)), its other
+   matches by their epipolar term (planes with fewer than 8 matches within the bound keep all
+   theirs). The labels returned stay those of step 5: the planes at their search tolerance. A plane
+   found at 1 px holds matches whose parallax off it is measurable at a noise of 0.1-0.4 px (its
+   relief, points near it): their homography terms made F 1.6x MAGSAC's Zhang distance on SIFT
+   matches of the Corridor frames (median of 34 pairs; 0.81x with the cores).
 
 The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """
@@ -74,6 +81,7 @@ from .detection import (
     energy_assignment,
     inlier_thresholds,
     neighbour_graph,
+    plane_cores,
     plane_tolerances,
     robust_F,
     stratified_subsample,
@@ -267,8 +275,9 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     if n < 8 and sigma != "estimate":
         raise DegenerateError(f"x1, x2: {n} matches; automatic estimation needs at least 8 to find F "
                               "robustly (label the planes yourself, or use fhgraph.estimate_homography)")
+    F_noise = None
     if sigma in ("auto", "estimate"):  # from the matches themselves, before any threshold is set
-        sigma = robust_sigma(x1, x2, detection=opts)  # which refuses fewer than 8 matches itself
+        sigma, F_noise = robust_sigma(x1, x2, detection=opts, return_F=True)  # refuses fewer than 8 matches itself
     # "auto": planes and outliers are sought at a tolerance of at least 1 px (real planes have relief,
     # real keypoints heavier tails than a Gaussian), F is refined on the matches within the measured noise
     sigma_P = max(sigma, AUTO_PLANE_SIGMA) if auto else sigma
@@ -380,22 +389,39 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
             break
         labels, use = new_labels, new_inl
     labels, use = best_sets
-    if auto and sigma_P > sigma:  # F and H refined on the matches within the epipolar bound of the noise
-        t_F_m = inlier_thresholds(sigma, level)[0]
-        tight = use & (sampson_F(best.F, x1, x2) < t_F_m)
-        for k in np.unique(labels[labels >= 0]):  # a plane with too few of them keeps all its matches
-            if np.sum(tight & (labels == k)) < AUTO_MIN_POINTS:
-                tight |= use & (labels == k)
-        if tight.sum() < use.sum():
-            warm = None if method == "linear" else best
-            try:
-                best = estimate_labelled(x1[tight], x2[tight], labels[tight], method=method, sigma=sigma,
-                                         parameterization=parameterization, options=options, priors=priors,
-                                         robust=robust, initial=warm, relief=relief, degeneracy_test=False, **calib)
-            except DegenerateError:
-                pass
+    if auto and sigma_P > sigma:  # F and H refined at the measured noise (step 6)
+        best = _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng, method=method,
+                                parameterization=parameterization, options=options, priors=priors, robust=robust,
+                                relief=relief, calib=calib)
     return _full_result(best, x1, x2, np.where(use, labels, OUTLIER), use)
 
+
+def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng, *, method, parameterization,
+                     options, priors, robust, relief, calib):
+    """Step 6 of automatic estimation with sigma="auto": F and the H_k refined at the measured noise.
+
+    The matches are the inliers within the epipolar bound of the noise, sigma^2 chi2_1(level), under
+    the robust F the noise was measured from (``F_noise``, found at that bound; the F of step 5 was
+    found at the plane-search tolerance, and its errors select a worse set on real matches); each
+    plane takes part with its flat core at the noise (:func:`fhgraph.detection.plane_cores`), its
+    other matches by their epipolar term. The labels returned by ``estimate`` stay those of step 5
+    (the planes at their search tolerance). ``best``: the result of step 5.
+    """
+    F0 = best.F if F_noise is None else F_noise
+    t_F = inlier_thresholds(sigma, level)[0]
+    tight = use & (sampson_F(F0, x1, x2) < t_F)
+    for k in np.unique(labels[use & (labels >= 0)]):  # a plane with too few of them keeps all its matches
+        if np.sum(tight & (labels == k)) < AUTO_MIN_POINTS:
+            tight |= use & (labels == k)
+    est = plane_cores(F0, x1[tight], x2[tight], labels[tight], sigma=sigma, level=level, options=opts, rng=rng)
+    try:
+        r = estimate_labelled(x1[tight], x2[tight], est, method=method, sigma=sigma,
+                              parameterization=parameterization, options=options, priors=priors, robust=robust,
+                              initial=None if method == "linear" else {"F": F0}, relief=relief,
+                              degeneracy_test=False, **calib)
+    except DegenerateError:
+        return best
+    return best if r.F is None else r
 
 def _dominant_homography(x1, x2, inl, t_H):
     """The matches (all N) within the homography test t_H (pixels^2) of the homography of most of the

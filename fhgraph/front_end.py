@@ -37,6 +37,6 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
                              confidence=confidence, level=level, rng=rng, options=options, refine_F=refine_F)
 
 
-def robust_sigma(x1, x2, *, level: float = 0.99, detection=None) -> float:
+def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, return_F: bool = False):
     """:func:`fhgraph.detection.robust_sigma` with its robust F refined by :func:`refine_F`."""
-    return det.robust_sigma(x1, x2, level=level, detection=detection, refine_F=refine_F)
+    return det.robust_sigma(x1, x2, level=level, detection=detection, refine_F=refine_F, return_F=return_F)

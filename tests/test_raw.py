@@ -11,7 +11,9 @@ import pytest
 
 import fhgraph
 from fhgraph.api import GrossOutlierWarning
-from fhgraph.detection import OUTLIER, PlaneDetectionOptions, plane_tolerances, robust_F, stratified_subsample
+from fhgraph.detection import (OUTLIER, PlaneDetectionOptions, plane_cores, plane_tolerances, robust_F, robust_sigma,
+                               stratified_subsample)
+from fhgraph.geometry import sampson_F
 from fhgraph.metrics import epipolar_error
 from fhgraph.simulate import simulate
 
@@ -102,6 +104,57 @@ def test_plane_tolerance_measures_relief():
     tau = plane_tolerances(sc.H, x1, x2, sc.labels, sigma)
     assert tau[0] < 0.3 * sigma  # sqrt of a median of 2000 chi-square draws: about 0.2 sigma by chance
     assert tau[1] == pytest.approx(relief, rel=0.1)
+
+
+def test_plane_core_drops_the_points_off_the_plane_that_its_tolerance_took_in():
+    """Points off plane 0 with 1.5-10 px of parallax (at 1 px, chi2_2 at 99% takes up to 3 px),
+    labelled on it: the core at the noise (0.2 px) leaves them out and keeps the plane's own points."""
+    sc = simulate(2, sigma=0.2, points_per_plane=60, off_plane_points=80, rng=4)
+    labels = sc.labels.copy()
+    H0 = sc.H[0]
+    p = np.column_stack([sc.x1_true, np.ones(len(sc.x1))]) @ H0.T
+    parallax = np.linalg.norm(p[:, :2] / p[:, 2:] - sc.x2_true, axis=1)
+    taken = (sc.labels == -1) & (parallax > 1.5) & (parallax < 10.0)
+    assert taken.sum() >= 8  # the scene has such points
+    labels[taken] = 0
+    labels[:2] = OUTLIER  # other labels pass through
+    out = plane_cores(sc.F, sc.x1, sc.x2, labels, sigma=0.2, rng=0)
+    assert np.all(out[taken] == -1)
+    for k in (0, 1):  # each plane keeps its own points (those beyond the 99% bound of the noise excepted)
+        own = (sc.labels == k) & (labels == k)
+        assert (out[own] == k).mean() >= 0.95
+    keep = labels < 0
+    np.testing.assert_array_equal(out[keep], labels[keep])  # no plane, outliers: as they were
+    # a "plane" of 3 matches has no core: kept as it is
+    few = np.full(len(labels), -1)
+    few[np.flatnonzero(sc.labels == 1)[:3]] = 5
+    np.testing.assert_array_equal(plane_cores(sc.F, sc.x1, sc.x2, few, sigma=0.2, rng=0), few)
+
+
+def test_robust_sigma_returns_the_noise_level_F_on_request():
+    sc, x1, x2, good = contaminated(3, sigma=0.5)
+    s = robust_sigma(x1, x2)
+    s2, F = robust_sigma(x1, x2, return_F=True)
+    assert s2 == s
+    assert np.median(np.sqrt(sampson_F(F, sc.x1, sc.x2))) < 0.5  # the true matches: near their epipolar lines
+    assert np.median(np.sqrt(sampson_F(F, x1[~good], x2[~good]))) > 5.0  # the wrong ones: not
+
+
+def test_auto_F_is_not_pulled_by_planes_with_relief_above_the_noise():
+    """Noise 0.2 px, planes with 0.6 px of relief: found at 1 px, the planes hold matches whose
+    parallax off them is measurable; the last refinement takes each plane by its flat core at the
+    noise, so F is as good as F refined alone (before: 1.5x its error, median of these seeds)."""
+    auto, alone = [], []
+    for seed in range(6):
+        sc = simulate(3, sigma=0.2, points_per_plane=60, off_plane_points=60, relief=0.6, rng=seed)
+        rng = np.random.default_rng(seed)
+        x1 = np.vstack([sc.x1, rng.uniform(-256, 256, (60, 2))])
+        x2 = np.vstack([sc.x2, rng.uniform(-256, 256, (60, 2))])
+        r = fhgraph.estimate(x1, x2, None, rng=0)
+        assert len(r.H) >= 2 and set(np.unique(r.labels)) <= {-2, -1} | set(r.H)
+        auto.append(epipolar_error(r.F, sc.x1_true, sc.x2_true))
+        alone.append(epipolar_error(fhgraph.estimate(x1, x2, None, planes=False).F, sc.x1_true, sc.x2_true))
+    assert np.median(auto) <= 1.1 * np.median(alone)
 
 
 def test_stratified_subsample_spreads_over_the_image():

@@ -7,7 +7,7 @@ from .ransac import detect_planes
 from .robust_f import robust_F
 from .scale import assignment_scores, robust_sigma
 from .subsample import stratified_subsample
-from .tolerance import NO_PLANE, OUTLIER, plane_tolerances
+from .tolerance import NO_PLANE, OUTLIER, plane_cores, plane_tolerances
 from .thresholds import chi2_quantile, inlier_thresholds
 
 __all__ = [
@@ -23,6 +23,7 @@ __all__ = [
     "energy_assignment",
     "inlier_thresholds",
     "neighbour_graph",
+    "plane_cores",
     "plane_tolerances",
     "robust_F",
     "robust_sigma",

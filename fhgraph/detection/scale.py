@@ -30,7 +30,7 @@ _SIGMA_PROBES = (2.0, 8.0)
 _SIGMA_ITER = 3000
 
 
-def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) -> float:
+def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None, return_F: bool = False):
     """The noise level (pixels per coordinate) of raw matches, for ``sigma="estimate"`` with
     ``labels=None``: the scale of the signed Sampson distances to a robust F.
 
@@ -51,8 +51,12 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) 
             F. ``fhgraph.estimate(sigma="estimate")`` uses :func:`fhgraph.front_end.robust_sigma`,
             which passes the Sampson LM.
 
+        return_F: also return the robust F the scale was measured from (found at the threshold of
+            that scale: the noise-level robust F of ``fhgraph.estimate``'s last step with "auto").
+
     Returns:
-        sigma in pixels. Raises :class:`fhgraph.DegenerateError` when no robust F is found.
+        sigma in pixels, or (sigma, F) with ``return_F``. Raises :class:`fhgraph.DegenerateError`
+        when no robust F is found.
     """
     opts = as_options(detection, PlaneDetectionOptions)
     if opts.F_method == "adaptive":  # the scale of the inliers needs no second opinion on F
@@ -76,7 +80,8 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None) 
         F2 = robust_F(x1, x2, inlier_thresholds(s, level)[0], 0.999, opts, refine_F)
         s2 = None if F2 is None else scale(F2, s)
         F, s = (F2, s2) if s2 is not None else (F, s)
-        return _planar_scale(x1, x2, F, s, probe, level) or s
+        s = _planar_scale(x1, x2, F, s, probe, level) or s
+        return (s, F) if return_F else s
     raise DegenerateError("sigma='estimate': no robust F explains 8 or more of the matches at a noise level of "
                           f"up to {_SIGMA_PROBES[-1]:g} px, so the noise level cannot be estimated; pass sigma in "
                           "pixels")

@@ -1,4 +1,4 @@
-"""The label conventions of automatic estimation and each plane's own tolerance (its relief).
+"""The label conventions of automatic estimation, each plane's own tolerance (its relief) and its flat core.
 
 Labels: k >= 0 = on plane k, -1 (:data:`NO_PLANE`) = a correct match on no plane (the epipolar term),
 -2 (:data:`OUTLIER`) = a wrong match (fails the epipolar test; takes no part in the estimate). Labels
@@ -11,9 +11,14 @@ import math
 
 import numpy as np
 
-from ..geometry import sampson_H
+from .. import _checks as chk
+from ..geometry import common_scale_transforms, sampson_H, to_homogeneous
+from ..options import as_options
+from .options import PlaneDetectionOptions
+from .ransac import PlaneSearch
+from .thresholds import inlier_thresholds
 
-__all__ = ["NO_PLANE", "OUTLIER", "plane_tolerances"]
+__all__ = ["NO_PLANE", "OUTLIER", "plane_cores", "plane_tolerances"]
 
 #: label of a correct match on no plane
 NO_PLANE = -1
@@ -47,4 +52,53 @@ def plane_tolerances(H: dict, x1, x2, labels, sigma: float) -> dict:
             continue
         s2 = float(np.median(sampson_H(Hk, x1[m], x2[m]))) / (2.0 * math.log(2.0))
         out[k] = math.sqrt(max(s2 - sigma**2, 0.0))
+    return out
+
+
+def plane_cores(F, x1, x2, labels, *, sigma: float, level: float = 0.99, confidence: float = 0.999,
+                options=None, rng=None) -> np.ndarray:
+    """Labels with every plane reduced to its flat core at the noise level ``sigma``.
+
+    A plane found at a tolerance above the noise (``fhgraph.estimate`` seeks planes at 1 px or
+    more) also holds matches whose parallax off it is measurable at the noise: its relief, and
+    points off the plane near it. Their homography terms pull F and H_k by that parallax (on the
+    Corridor frames' SIFT matches they made the F of such planes 1.6x MAGSAC's Zhang distance). The
+    core of plane k is the largest set of its matches that one homography compatible with F
+    explains within t_H = sigma^2 chi2_2(level): the RANSAC of the sequential search
+    (:class:`fhgraph.detection.ransac.PlaneSearch`: 3-point compatible samples, MSAC, local
+    optimization, adaptive stopping at ``confidence``) run on the plane's own matches. Its other
+    matches get :data:`NO_PLANE` (their epipolar term). A plane whose core has fewer than 4 matches
+    keeps all of its matches.
+
+    Args:
+        F: (3, 3) fundamental matrix in pixels.
+        x1, x2: (N, 2) pixel coordinates; labels: (N,) ints (plane ids, -1, -2).
+        sigma: the matches' noise, pixels per coordinate.
+        level, confidence: probabilities in (0, 1), of the inlier test and of the RANSAC stop.
+        options: :class:`PlaneDetectionOptions` (or a dict): the RANSAC's batch size, iterations, refits.
+        rng: numpy.random.Generator, int seed or None.
+
+    Returns:
+        (N,) int64 labels: those of ``labels`` with each plane's matches off its core set to -1.
+    """
+    opts = as_options(options, PlaneDetectionOptions)
+    gen = chk.as_rng(rng)
+    labels = np.asarray(labels)
+    out = labels.astype(np.int64, copy=True)
+    ids = np.unique(labels[labels >= 0])
+    if not len(ids):
+        return out
+    t_H = inlier_thresholds(sigma, level)[1]
+    T1, T2, s = common_scale_transforms(x1, x2)
+    X1 = to_homogeneous(x1) @ T1.T
+    x2n = (to_homogeneous(x2) @ T2.T)[:, :2]
+    Fn = np.linalg.inv(T2).T @ F @ np.linalg.inv(T1)
+    Fn /= np.linalg.norm(Fn)
+    for k in ids:
+        idx = np.flatnonzero(labels == k)
+        if len(idx) < 4:
+            continue
+        H, inl = PlaneSearch(X1[idx], x2n[idx], t_H * s * s, Fn, opts, confidence, gen).run()
+        if H is not None and inl.sum() >= 4:
+            out[idx[~inl]] = NO_PLANE
     return out
