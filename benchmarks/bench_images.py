@@ -16,6 +16,16 @@ On bundled Corridor pairs (512 x 512), side by side in one run:
   ``plane_fit``) when it lies within that threshold of it (the nearest one). A ground-truth plane
   with >= 20 matches is *found* when an estimated plane takes most of its points from it (a
   plurality, and at least half of the estimated plane's points).
+  Planes that the images cannot tell apart are also scored as one (**groups**): the exact
+  homography of a ground-truth plane is that of its fitted 3D plane through the two cameras (DLT on
+  the plane's 3D points moved onto it and projected); planes g and h are indistinguishable in a
+  pair when at least half of h's matches pass g's homography at the measured noise (Sampson error
+  (15) below sigma^2 chi2_2(0.99)) as often as half the rate they pass their own, and the other way
+  round; a group (connected planes) with >= 20 matches of its big planes is found when an
+  estimated plane takes a plurality and at least half of its points from the group.
+* **More pairs**: the same F ratio and plane counts over every pair (i, j) of the 11 frames with
+  j - i in (1, 2, 4, 6, 8) (34 pairs), for the `fhgraph images` default (sigma="estimate") and the
+  library's default (sigma="auto"), no timing.
 * **CLI**: wall time of the whole ``python -m fhgraph.cli images A B`` process (with and without
   ``--plot``), median of 3.
 
@@ -36,10 +46,12 @@ import numpy as np
 import fhgraph
 from fhgraph.datasets import CORRIDOR_PLANE_THRESHOLD, corridor, plane_labels_from_points3d
 from fhgraph.datasets.planes3d import plane_fit
-from fhgraph.geometry import fundamental_from_cameras, project
+from fhgraph.detection import chi2_quantile
+from fhgraph.geometry import dlt_homography, fundamental_from_cameras, project, sampson_H
 from fhgraph.metrics import zhang_distance
 
 PAIRS = [(0, 4), (0, 2), (3, 4), (2, 6), (5, 9), (0, 8)]
+MORE_PAIRS = [(i, j) for i in range(11) for j in range(i + 1, 11) if j - i in (1, 2, 4, 6, 8)]
 REPEATS = 5
 OUT = Path(__file__).resolve().parent / "results" / "images.md"
 
@@ -81,6 +93,60 @@ def found_planes(gt, labels, ids, min_matches=20):
     return big, [g for g in big if g in hit]
 
 
+def plane_homography(P1, P2, plane, X):
+    """The exact homography (view 1 -> view 2) of a 3D plane (n, d): DLT on the points X moved onto it."""
+    n, d = plane[:3], plane[3]
+    Xp = X - (X @ n + d)[:, None] * n[None, :]
+    return dlt_homography(project(P1, Xp), project(P2, Xp))
+
+
+def indistinguishable_groups(seq, i, j, x1, x2, gt, planes, L3d, sigma):
+    """Groups (list of sets of ground-truth plane ids) of the planes the pair cannot tell apart."""
+    ids = [g for g in range(gt.max() + 1) if np.sum(gt == g) >= 4]
+    H = {g: plane_homography(seq.P[i], seq.P[j], planes[g], seq.points3d[L3d == g]) for g in ids}
+    t = sigma**2 * chi2_quantile(0.99, 2)
+    rate = {(g, h): float(np.mean(sampson_H(H[g], x1[gt == h], x2[gt == h]) < t)) for g in ids for h in ids}
+    parent = {g: g for g in ids}
+
+    def root(g):
+        while parent[g] != g:
+            g = parent[g]
+        return g
+
+    for g in ids:
+        for h in ids:
+            if g < h and rate[(g, h)] >= 0.5 * rate[(h, h)] and rate[(h, g)] >= 0.5 * rate[(g, g)]:
+                parent[root(h)] = root(g)
+    groups: dict = {}
+    for g in ids:
+        groups.setdefault(root(g), set()).add(g)
+    return list(groups.values())
+
+
+def groups_text(groups) -> str:
+    return ", ".join("+".join(str(g) for g in sorted(G)) for G in groups) or "none"
+
+
+def found_groups(gt, labels, ids, groups, min_matches=20):
+    """(big groups, found groups): groups holding a plane of >= min_matches matches, and those an
+    estimated plane takes a plurality and at least half of its points from."""
+    big = [G for G in groups if any(np.sum(gt == g) >= min_matches for g in G)]
+    member = np.full(gt.max() + 2, -1)
+    for n, G in enumerate(big):
+        for g in G:
+            member[g] = n
+    hit = set()
+    for k in ids:
+        sel = labels == k
+        grp = member[gt[sel][gt[sel] >= 0]]
+        grp = grp[grp >= 0]
+        if len(grp):
+            v, c = np.unique(grp, return_counts=True)
+            if c.max() >= 0.5 * sel.sum():
+                hit.add(int(v[c.argmax()]))
+    return big, [big[n] for n in sorted(hit)]
+
+
 def cli_time(p1, p2, plot: bool) -> float:
     times = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,6 +158,25 @@ def cli_time(p1, p2, plot: bool) -> float:
             subprocess.run(cmd, check=True, capture_output=True)
             times.append(time.perf_counter() - t)
     return float(np.median(times))
+
+
+def more_pairs(seq, planes, L3d, thr) -> dict:
+    """F ratio to MAGSAC and plane counts over MORE_PAIRS for sigma="estimate" and sigma="auto"."""
+    out = {"estimate": [], "auto": []}
+    for i, j in MORE_PAIRS:
+        m = fhgraph.match(seq.image_paths[i], seq.image_paths[j])
+        Fc = fundamental_from_cameras(seq.P[i], seq.P[j])
+        magsac, _ = cv2.findFundamentalMat(m.x1, m.x2, cv2.USAC_MAGSAC, 1.0, 0.999, 10000)
+        z_mag = zhang_distance(magsac, Fc, seq.image_size, samples=50_000, rng=0)
+        gt = ground_truth(seq, i, j, m.x1, m.x2, planes, thr)
+        for sig in out:
+            r = fhgraph.estimate(m.x1, m.x2, None, sigma=sig)
+            big, hit = found_planes(gt, r.labels, list(r.H))
+            gbig, ghit = found_groups(gt, r.labels, list(r.H),
+                                      indistinguishable_groups(seq, i, j, m.x1, m.x2, gt, planes, L3d, r.sigma))
+            out[sig].append(dict(ratio=zhang_distance(r.F, Fc, seq.image_size, samples=50_000, rng=0) / z_mag,
+                                 big=len(big), hit=len(hit), gbig=len(gbig), ghit=len(ghit)))
+    return out
 
 
 def main() -> None:
@@ -121,25 +206,29 @@ def main() -> None:
         z_mag = zhang_distance(magsac, Fc, seq.image_size, samples=50_000, rng=0)
         gt = ground_truth(seq, i, j, m.x1, m.x2, planes, thr)
         big, hit = found_planes(gt, r.labels, list(r.H))
+        groups = indistinguishable_groups(seq, i, j, m.x1, m.x2, gt, planes, L, r.sigma)
+        gbig, ghit = found_groups(gt, r.labels, list(r.H), groups)
         rows.append(dict(pair=f"{i}-{j}", n=len(m.x1), planes=len(r.H), outliers=int((~r.inliers).sum()),
-                         sigma=r.sigma, z_ours=z_ours, z_mag=z_mag, big=big, hit=hit,
+                         sigma=r.sigma, z_ours=z_ours, z_mag=z_mag, big=big, hit=hit, gbig=gbig, ghit=ghit,
                          gt_counts={g: int(np.sum(gt == g)) for g in big},
                          t_ours=np.median(t_ours), t_match=np.median(t_match), t_cv=np.median(t_cv)))
         print(rows[-1], flush=True)
     p1, p2 = seq.image_paths[0], seq.image_paths[4]
     cli_plain, cli_plot = cli_time(p1, p2, False), cli_time(p1, p2, True)
+    more = more_pairs(seq, planes, L, thr)
 
     lines = ["# From two photos: fhgraph.match + estimate(None) against OpenCV SIFT + ratio + MAGSAC", "",
              "Written by `benchmarks/bench_images.py` (its docstring says what is measured). Corridor frames, "
              "512 x 512 px; times in ms, median of "
              f"{REPEATS} interleaved runs; machine shared (2 cores, other jobs running): ratios are the measure.", "",
              "| pair | matches | planes | outliers | sigma px | Zhang ours px | Zhang MAGSAC px | ours / MAGSAC "
-             "| GT planes >= 20 (matches) | found | match ms | match+estimate ms | OpenCV ms | time ratio |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| GT planes >= 20 (matches) | found | groups found | match ms | match+estimate ms | OpenCV ms | time ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for w in rows:
         gts = ", ".join(f"{g} ({w['gt_counts'][g]})" for g in w["big"]) or "none"
         lines.append(f"| {w['pair']} | {w['n']} | {w['planes']} | {w['outliers']} | {w['sigma']:.3f} | {w['z_ours']:.3f} "
                      f"| {w['z_mag']:.3f} | {w['z_ours'] / w['z_mag']:.2f} | {gts} | {len(w['hit'])} of {len(w['big'])} "
+                     f"| {len(w['ghit'])} of {len(w['gbig'])} ({groups_text(w['gbig'])}) "
                      f"| {1e3 * w['t_match']:.0f} | {1e3 * w['t_ours']:.0f} | {1e3 * w['t_cv']:.0f} "
                      f"| {w['t_ours'] / w['t_cv']:.2f} |")
     zr = [w["z_ours"] / w["z_mag"] for w in rows]
@@ -149,9 +238,19 @@ def main() -> None:
               f"- time ours / OpenCV: median {np.median(tr):.2f}, max {max(tr):.2f}; in-process match + estimate "
               f"under 1 s on {sum(w['t_ours'] < 1 for w in rows)} of {len(rows)} pairs.",
               f"- ground-truth planes with >= 20 matches found: {sum(len(w['hit']) for w in rows)} of "
-              f"{sum(len(w['big']) for w in rows)}.",
+              f"{sum(len(w['big']) for w in rows)}; groups of planes the pair cannot tell apart (see the "
+              f"docstring): {sum(len(w['ghit']) for w in rows)} of {sum(len(w['gbig']) for w in rows)}.",
               f"- whole CLI process `fhgraph images bt.000.png bt.004.png`: {cli_plain:.2f} s, with `--plot`: "
               f"{cli_plot:.2f} s (median of 3)."]
+    lines += ["", f"## All {len(MORE_PAIRS)} pairs with j - i in (1, 2, 4, 6, 8) (no timing)", "",
+              "| sigma | Zhang ours / MAGSAC, median | <= 1.2 | GT planes >= 20 found | groups found |",
+              "|---|---|---|---|---|"]
+    for sig, v in more.items():
+        zr = np.array([w["ratio"] for w in v])
+        lines.append(f"| {sig}{' (fhgraph images default)' if sig == 'estimate' else ' (library default)'} "
+                     f"| {np.median(zr):.3f} | {int(np.sum(zr <= 1.2))} of {len(zr)} "
+                     f"| {sum(w['hit'] for w in v)} of {sum(w['big'] for w in v)} "
+                     f"| {sum(w['ghit'] for w in v)} of {sum(w['gbig'] for w in v)} |")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
