@@ -215,3 +215,16 @@ def test_labels_none_with_K():
     r = fhgraph.estimate(sc.x1, sc.x2, None, K1=K1, K2=K2, sigma=0.5)
     assert r.R is not None and ess.rotation_angle_deg(r.R, R) < 1.0 and ess.angle_deg(r.t, t) < 3.0
     assert len(r.labels) == len(sc.x1)
+
+
+def test_labels_none_with_K_at_the_measured_noise():
+    """sigma="auto" below 1 px: the last refinement (at the measured noise, planes by their flat cores)
+    is the calibrated model too: F is K2^-T [t]x R K1^-1 of the R, t returned."""
+    sc = simulate(2, sigma=0.3, points_per_plane=40, off_plane_points=40, rng=3)
+    K1, K2, R, t, _ = _truth(sc)
+    r = fhgraph.estimate(sc.x1, sc.x2, None, K1=K1, K2=K2)
+    assert r.sigma < 0.5
+    assert ess.rotation_angle_deg(r.R, R) < 1.0 and ess.angle_deg(r.t, t) < 3.0
+    F = np.linalg.inv(K2).T @ ess.skew(r.t) @ r.R @ np.linalg.inv(K1)
+    F, G = F / np.linalg.norm(F), r.F / np.linalg.norm(r.F)
+    assert min(np.abs(F - G).max(), np.abs(F + G).max()) < 1e-9
