@@ -52,10 +52,11 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    by its flat core at the noise (:func:`fhgraph.detection.plane_cores`: the largest set of its
    matches that one homography compatible with F explains within sigma^2 chi2_2(level)), its other
    matches by their epipolar term (planes with fewer than 8 matches within the bound keep all
-   theirs). The labels returned stay those of step 5: the planes at their search tolerance. A plane
+   theirs), with a Cauchy loss at ``NOISE_CAUCHY`` sigma unless the caller passes ``robust``. The
+   labels returned stay those of step 5: the planes at their search tolerance. A plane
    found at 1 px holds matches whose parallax off it is measurable at a noise of 0.1-0.4 px (its
    relief, points near it): their homography terms made F 1.6x MAGSAC's Zhang distance on SIFT
-   matches of the Corridor frames (median of 34 pairs; 0.81x with the cores).
+   matches of the Corridor frames (median of 34 pairs; 0.81x with the cores, 0.72x with the loss as well).
 
 The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """
@@ -108,8 +109,12 @@ AUTO_SUPPORT_DIVISOR = 500
 AUTO_COST_MATCHES = 1000
 #: with sigma="auto", planes and outliers are sought at max(sigma, AUTO_PLANE_SIGMA) px (see estimate)
 AUTO_PLANE_SIGMA = 1.0
-#: planes=False without a robust loss: F refined with RobustLoss("cauchy", F_ONLY_CAUCHY * sigma)
-F_ONLY_CAUCHY = 2.0
+#: without a robust loss of the caller, the refinements at the measured noise (planes=False, and step 6
+#: with "auto") use RobustLoss("cauchy", NOISE_CAUCHY * sigma)
+NOISE_CAUCHY = 2.0
+#: ... with this IRLS tolerance in the last refinement of "auto" (weights settled to 0.01: the F of
+#: 1e-6 at 9% of the time instead of 25% over the estimate without the loss, AdelaideRMF-H)
+NOISE_CAUCHY_TOLERANCE = 1e-2
 
 
 class GrossOutlierWarning(UserWarning):
@@ -154,7 +159,9 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
         options: :class:`SolverOptions` or a dict of its field names.
         priors: optional list of priors (see :mod:`fhgraph.priors`), factors in the same graph.
         robust: optional :class:`fhgraph.RobustLoss` applied to each point's Sampson distance (IRLS);
-            ``result.robust_cost`` is then sum_i rho(r_i) (pixels squared), reported apart.
+            ``result.robust_cost`` is then sum_i rho(r_i) (pixels squared), reported apart. With
+            labels=None and none given, the refinements at the measured noise (``planes=False``, and
+            the last one with sigma="auto") use RobustLoss("cauchy", 2 sigma) (``NOISE_CAUCHY``).
         relief: how far each plane's points may lie off their plane's homography, along their
             epipolar lines (:mod:`fhgraph.geometry.relief`): 0.0 = the paper's model (flat planes);
             a number of pixels for every plane or a dict plane id -> pixels; "estimate": tau_k of
@@ -302,7 +309,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                                    options=options, priors=priors, robust=robust, relief=0.0, calib=calib,
                                    t_H=t_H, plane=False)
         if robust is None and method != "linear":  # a wrong match near its epipolar line pulls least squares
-            robust = RobustLoss("cauchy", F_ONLY_CAUCHY * sigma)
+            robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma)
         r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
                               initial=None if method == "linear" else {"F": F}, **calib)
@@ -404,8 +411,11 @@ def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng
     the robust F the noise was measured from (``F_noise``, found at that bound; the F of step 5 was
     found at the plane-search tolerance, and its errors select a worse set on real matches); each
     plane takes part with its flat core at the noise (:func:`fhgraph.detection.plane_cores`), its
-    other matches by their epipolar term. The labels returned by ``estimate`` stay those of step 5
-    (the planes at their search tolerance). ``best``: the result of step 5.
+    other matches by their epipolar term; without a robust loss of the caller, with
+    RobustLoss("cauchy", ``NOISE_CAUCHY`` sigma), as ``planes=False`` (a wrong match near its
+    epipolar line, and the heavier tails of real keypoints' errors, pull least squares). The labels
+    returned by ``estimate`` stay those of step 5 (the planes at their search tolerance). ``best``:
+    the result of step 5.
     """
     F0 = best.F if F_noise is None else F_noise
     t_F = inlier_thresholds(sigma, level)[0]
@@ -414,6 +424,8 @@ def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng
         if np.sum(tight & (labels == k)) < AUTO_MIN_POINTS:
             tight |= use & (labels == k)
     est = plane_cores(F0, x1[tight], x2[tight], labels[tight], sigma=sigma, level=level, options=opts, rng=rng)
+    if robust is None and method != "linear":  # as for planes=False; IRLS until no weight moves by 0.01
+        robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma, tolerance=NOISE_CAUCHY_TOLERANCE)
     try:
         r = estimate_labelled(x1[tight], x2[tight], est, method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,

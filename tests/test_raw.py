@@ -155,6 +155,8 @@ def test_auto_F_is_not_pulled_by_planes_with_relief_above_the_noise():
         auto.append(epipolar_error(r.F, sc.x1_true, sc.x2_true))
         alone.append(epipolar_error(fhgraph.estimate(x1, x2, None, planes=False).F, sc.x1_true, sc.x2_true))
     assert np.median(auto) <= 1.1 * np.median(alone)
+    assert r.robust_cost > 0  # refined with the Cauchy loss at 2 sigma (NOISE_CAUCHY), as planes=False
+    assert fhgraph.estimate(x1, x2, None, sigma=0.2, rng=0).robust_cost == 0  # a given sigma: no last step
 
 
 def test_stratified_subsample_spreads_over_the_image():
