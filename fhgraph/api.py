@@ -435,6 +435,7 @@ def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng
         return best
     return best if r.F is None else r
 
+
 def _dominant_homography(x1, x2, inl, t_H):
     """The matches (all N) within the homography test t_H (pixels^2) of the homography of most of the
     F inliers ``inl`` (OpenCV RANSAC, refitted by DLT on its inliers), or None."""

@@ -129,6 +129,12 @@ def test_plane_core_drops_the_points_off_the_plane_that_its_tolerance_took_in():
     few = np.full(len(labels), -1)
     few[np.flatnonzero(sc.labels == 1)[:3]] = 5
     np.testing.assert_array_equal(plane_cores(sc.F, sc.x1, sc.x2, few, sigma=0.2, rng=0), few)
+    with pytest.raises(ValueError, match=r"labels: expected shape \(200,\)"):
+        plane_cores(sc.F, sc.x1, sc.x2, labels[:-1], sigma=0.2)
+    with pytest.raises(ValueError, match="sigma"):
+        plane_cores(sc.F, sc.x1, sc.x2, labels, sigma=float("nan"))
+    with pytest.raises(ValueError, match="F"):
+        plane_cores(np.eye(2), sc.x1, sc.x2, labels, sigma=0.2)
 
 
 def test_robust_sigma_returns_the_noise_level_F_on_request():

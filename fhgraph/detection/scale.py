@@ -50,7 +50,6 @@ def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, refine_F=None, 
         refine_F: the refinement of the robust F (see :func:`fhgraph.detection.robust_F`); None: OpenCV's
             F. ``fhgraph.estimate(sigma="estimate")`` uses :func:`fhgraph.front_end.robust_sigma`,
             which passes the Sampson LM.
-
         return_F: also return the robust F the scale was measured from (found at the threshold of
             that scale: the noise-level robust F of ``fhgraph.estimate``'s last step with "auto").
 

@@ -81,9 +81,14 @@ def plane_cores(F, x1, x2, labels, *, sigma: float, level: float = 0.99, confide
     Returns:
         (N,) int64 labels: those of ``labels`` with each plane's matches off its core set to -1.
     """
+    F = chk.check_matrix3(F, "F")
+    x1, x2 = chk.check_pair(x1, x2)
+    labels = chk.check_labels(labels, len(x1))
+    sigma = chk.check_sigma(sigma)
+    level = chk.check_probability(level, "level")
+    confidence = chk.check_probability(confidence, "confidence")
     opts = as_options(options, PlaneDetectionOptions)
     gen = chk.as_rng(rng)
-    labels = np.asarray(labels)
     out = labels.astype(np.int64, copy=True)
     ids = np.unique(labels[labels >= 0])
     if not len(ids):
