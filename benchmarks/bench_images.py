@@ -3,7 +3,7 @@
 On bundled Corridor pairs (512 x 512), side by side in one run:
 
 * **time** in-process, wall clock: ours = ``fhgraph.match(a, b)`` (SIFT, ratio 0.8, mutual check) +
-  ``fhgraph.estimate(x1, x2, None, sigma="estimate")``; OpenCV = ``cv2.SIFT_create(8000)`` on both
+  ``fhgraph.estimate(x1, x2, None)`` (the defaults, as ``fhgraph images``); OpenCV = ``cv2.SIFT_create(8000)`` on both
   images + brute-force 2-NN + ratio test 0.8 + ``cv2.findFundamentalMat(USAC_MAGSAC, 1 px, 0.999,
   10000 iterations)``. Interleaved, order alternating, median of ``REPEATS`` runs each; the images
   are decoded from PNG inside both timings.
@@ -24,8 +24,8 @@ On bundled Corridor pairs (512 x 512), side by side in one run:
   round; a group (connected planes) with >= 20 matches of its big planes is found when an
   estimated plane takes a plurality and at least half of its points from the group.
 * **More pairs**: the same F ratio and plane counts over every pair (i, j) of the 11 frames with
-  j - i in (1, 2, 4, 6, 8) (34 pairs), for the `fhgraph images` default (sigma="estimate") and the
-  library's default (sigma="auto"), no timing.
+  j - i in (1, 2, 4, 6, 8) (34 pairs), for the default sigma="auto" (also that of ``fhgraph
+  images``) and sigma="estimate", no timing.
 * **CLI**: wall time of the whole ``python -m fhgraph.cli images A B`` process (with and without
   ``--plot``), median of 3.
 
@@ -71,7 +71,7 @@ def opencv_pipeline(p1, p2):
 
 def ours(p1, p2):
     m = fhgraph.match(p1, p2)
-    return m, fhgraph.estimate(m.x1, m.x2, None, sigma="estimate")
+    return m, fhgraph.estimate(m.x1, m.x2, None)
 
 
 def ground_truth(seq, i, j, x1, x2, planes, thr):
@@ -247,7 +247,7 @@ def main() -> None:
               "|---|---|---|---|---|"]
     for sig, v in more.items():
         zr = np.array([w["ratio"] for w in v])
-        lines.append(f"| {sig}{' (fhgraph images default)' if sig == 'estimate' else ' (library default)'} "
+        lines.append(f"| {sig}{' (the default, also of fhgraph images)' if sig == 'auto' else ''} "
                      f"| {np.median(zr):.3f} | {int(np.sum(zr <= 1.2))} of {len(zr)} "
                      f"| {sum(w['hit'] for w in v)} of {sum(w['big'] for w in v)} "
                      f"| {sum(w['ghit'] for w in v)} of {sum(w['gbig'] for w in v)} |")

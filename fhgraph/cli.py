@@ -477,10 +477,10 @@ def build_parser() -> argparse.ArgumentParser:
     im = sub.add_parser("images", help="match two photos, then estimate F, the planes and the outliers")
     im.add_argument("image1", help="the first photo (any format OpenCV reads)")
     im.add_argument("image2", help="the second photo")
-    im.add_argument("--sigma", type=lambda t: "auto" if t == "auto" else _sigma_arg(t), default="estimate",
-                    help="noise of the matches, px, 'estimate' (the default: measured from the matches; the best F "
-                         "from photos) or 'auto' (fhgraph.estimate's default: planes sought at 1 px at least; on the "
-                         "Corridor photos one more plane, a worse F)")
+    im.add_argument("--sigma", type=lambda t: "auto" if t == "auto" else _sigma_arg(t), default="auto",
+                    help="noise of the matches, px, 'auto' (the default, as fhgraph.estimate's: measured from the "
+                         "matches, planes sought at 1 px at least, F and H refined last at the noise) or 'estimate' "
+                         "(measured, and used for everything: finer planes, walls with relief in pieces)")
     im.add_argument("--detector", choices=["sift", "orb"], default="sift", help="features (default sift)")
     im.add_argument("--relief", type=_relief_arg, default=0.0,
                     help="each plane's relief, px, or 'estimate' (default 0: flat planes)")
