@@ -306,9 +306,13 @@ def markdown(res) -> str:
     L += ["", "'auto': the noise sigma is measured (`robust_sigma`); planes and outliers are sought at "
           "max(sigma, 1 px) (`AUTO_PLANE_SIGMA`); after each refinement every plane k is re-assigned at "
           "its own tolerance sigma^2 + tau_k^2 (`fhgraph.detection.plane_tolerances`: the robust excess of "
-          "its homography errors over sigma); the final F and H are refined on the matches within the "
-          "measured sigma's epipolar bound. Chosen on these scenes (single runs of: planes at c sigma for "
-          "c = 3, 4; floors 0.75, 1, 1.5; with and without per-plane tolerance), so optimistic.", ""]
+          "its homography errors over sigma); the final F and H are refined at the measured sigma: on the "
+          "matches within its epipolar bound under the robust F the noise was measured from, each plane by "
+          "its flat core at sigma (`fhgraph.detection.plane_cores`), with a Cauchy loss at 2 sigma. The "
+          "plane tolerances were chosen on these scenes (single runs of: planes at c sigma for "
+          "c = 3, 4; floors 0.75, 1, 1.5; with and without per-plane tolerance), so optimistic; the last "
+          "refinement was chosen on the Corridor's SIFT matches and the sequences' corner tracks "
+          "(`benchmarks/results/images.md`), not on these.", ""]
     L += ["## 6. F on synthetic scenes: median epipolar error (18), px", "",
           "| wrong matches | estimate(None) | planes=False | OpenCV MAGSAC++ | true labels | estimate(None) / true |",
           "|---:|---:|---:|---:|---:|---:|"]
