@@ -299,7 +299,9 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                               "matches (all matches on one plane? use fhgraph.estimate_homography)")
     inl = sampson_F(F, x1, x2) < t_F
     if not planes:  # F alone, refined on the matches within the epipolar bound of the noise
-        inl &= sampson_F(F, x1, x2) < inlier_thresholds(sigma, level)[0]
+        # under the robust F found at that noise ("auto": the one it was measured from, as in step 6)
+        F_sel = F_noise if auto and sigma_P > sigma and F_noise is not None else F
+        inl &= sampson_F(F_sel, x1, x2) < inlier_thresholds(sigma, level)[0]
         if inl.sum() < 8:
             raise DegenerateError(f"only {int(inl.sum())} matches are within the epipolar bound of sigma = "
                                   f"{sigma:.3g} px; F needs at least 8")
@@ -312,7 +314,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
             robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma)
         r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
-                              initial=None if method == "linear" else {"F": F}, **calib)
+                              initial=None if method == "linear" else {"F": F_sel}, **calib)
         return _full_result(r, x1, x2, np.where(inl, -1, OUTLIER), inl)
     # the plane search sees at most opts.max_matches matches (a stratified subsample); the
     # re-assignment below labels all of them
