@@ -149,7 +149,8 @@ def test_robust_sigma_returns_the_noise_level_F_on_request():
 def test_auto_F_is_not_pulled_by_planes_with_relief_above_the_noise():
     """Noise 0.2 px, planes with 0.6 px of relief: found at 1 px, the planes hold matches whose
     parallax off them is measurable; the last refinement takes each plane by its flat core at the
-    noise, so F is as good as F refined alone (before: 1.5x its error, median of these seeds)."""
+    noise, so F is near the F refined alone on the correct matches, without the wrong ones (an
+    oracle: median error ratio 1.18 on these seeds; 1.79 before the flat cores)."""
     auto, alone = [], []
     for seed in range(6):
         sc = simulate(3, sigma=0.2, points_per_plane=60, off_plane_points=60, relief=0.6, rng=seed)
@@ -159,8 +160,9 @@ def test_auto_F_is_not_pulled_by_planes_with_relief_above_the_noise():
         r = fhgraph.estimate(x1, x2, None, rng=0)
         assert len(r.H) >= 2 and set(np.unique(r.labels)) <= {-2, -1} | set(r.H)
         auto.append(epipolar_error(r.F, sc.x1_true, sc.x2_true))
-        alone.append(epipolar_error(fhgraph.estimate(x1, x2, None, planes=False).F, sc.x1_true, sc.x2_true))
-    assert np.median(auto) <= 1.1 * np.median(alone)
+        ref = fhgraph.estimate(sc.x1, sc.x2, np.full(len(sc.x1), -1), sigma=0.2)  # no wrong matches, no planes
+        alone.append(epipolar_error(ref.F, sc.x1_true, sc.x2_true))
+    assert np.median(auto) <= 1.3 * np.median(alone)
     assert r.robust_cost > 0  # refined with the Cauchy loss at 2 sigma (NOISE_CAUCHY), as planes=False
     assert fhgraph.estimate(x1, x2, None, sigma=0.2, rng=0).robust_cost == 0  # a given sigma: no last step
 
