@@ -41,7 +41,9 @@ def test_estimate_from_npz_without_planes(tmp_path, scene):
     out = tmp_path / "r.json"
     assert main(["estimate", str(tmp_path / "m.npz"), "--no-planes", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
-    assert d["H"] == {} and set(d["labels"]) == {-1}
+    labels = np.array(d["labels"])
+    # no planes; every match correct, so at most the chance share beyond the 99% epipolar bound is -2
+    assert d["H"] == {} and set(labels) <= {-1, -2} and np.mean(labels == -2) <= 0.02
 
 
 def test_estimate_detects_planes_without_labels(tmp_path, scene):
