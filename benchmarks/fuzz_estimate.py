@@ -12,7 +12,8 @@ examples on every pass (no example database; nothing written to the tree but the
 4. ``fhgraph.cli.read_matches`` on random CSV text and random bytes (CSV and NPZ suffixes).
 
 A failure is any exception other than the documented ones (ValueError, DegenerateError included,
-and TypeError from ``estimate``; CLIError from the readers), a warning, a result with non-finite
+and TypeError from ``estimate``; CLIError from the readers), a warning (but the documented
+GrossOutlierWarning of labelled matches far beyond the chi-square bound), a result with non-finite
 F, H or residuals, a status outside :class:`fhgraph.Status`, or a covariance that is not finite,
 symmetric and positive semi-definite. The script writes ``benchmarks/results/fuzz.md``: what ran,
 how many examples per target, and the failures with a reproducing example.
@@ -35,6 +36,7 @@ from hypothesis import strategies as st
 
 import fhgraph
 from fhgraph.cli import CLIError, read_matches
+from fhgraph.api import GrossOutlierWarning
 from fhgraph.simulate import simulate
 
 OUT = Path(__file__).parent / "results" / "fuzz.md"
@@ -76,7 +78,9 @@ def _scene(seed, n_planes, sigma, motion, corrupt, n_bad):
 def _check_result(target, r, example):
     if not isinstance(r.status, fhgraph.Status):
         _fail(target, f"status {r.status!r} is not a Status", example)
-    arrays = [r.F, r.residuals] + list(r.H.values())
+    if r.F is None and r.status not in (fhgraph.Status.HOMOGRAPHY_ONLY, fhgraph.Status.ROTATION_ONLY):
+        _fail(target, f"F is None with status {r.status}", example)
+    arrays = [a for a in [r.F, r.residuals] + list(r.H.values()) if a is not None]  # F None: one homography
     if not all(np.all(np.isfinite(a)) for a in arrays):
         _fail(target, f"non-finite F, H or residuals (status {r.status})", example)
     _note(target, f"status {r.status}")
@@ -90,6 +94,8 @@ def _run(target, fn, example):
             return fn()
         except ALLOWED as exc:
             _note(target, f"{type(exc).__name__}: {str(exc)[:60]}")
+        except GrossOutlierWarning:  # documented: labelled matches far beyond the chi-square bound
+            _note(target, "GrossOutlierWarning")
         except Warning as w:
             _fail(target, f"warning {type(w).__name__}: {w}", example)
         except Exception as exc:  # noqa: BLE001 - any other exception is the finding

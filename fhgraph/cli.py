@@ -214,7 +214,18 @@ def read_matches(path, label_column=None):
                 raise CLIError(f"{path}: array {name!r} is not numeric (dtype {a.dtype})")
             if not np.all(np.isfinite(a)):
                 raise CLIError(f"{path}: array {name!r} has NaN or inf")
-        return arrays["x1"], arrays["x2"], arrays.get("labels")
+        x1, x2, labels = arrays["x1"], arrays["x2"], arrays.get("labels")
+        for name, a in (("x1", x1), ("x2", x2)):
+            if a.ndim != 2 or a.shape[1] != 2:
+                raise CLIError(f"{path}: array {name!r}: expected shape (N, 2), pixel coordinates, got {a.shape}")
+        if len(x1) != len(x2):
+            raise CLIError(f"{path}: arrays 'x1' and 'x2': {len(x1)} and {len(x2)} rows; expected one row per match in each")
+        if not len(x1):
+            raise CLIError(f"{path}: no matches (arrays 'x1' and 'x2' have 0 rows)")
+        if labels is not None and labels.shape != (len(x1),):
+            raise CLIError(f"{path}: array {label_column!r}: expected shape ({len(x1)},), one label per match, "
+                           f"got {labels.shape}")
+        return x1.astype(float), x2.astype(float), labels
     with io.StringIO(_read_text(path), newline="") as f:
         reader = csv.reader(f)
         try:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import fhgraph
-from fhgraph.cli import build_parser, main
+from fhgraph.cli import CLIError, build_parser, main, read_matches
 from fhgraph.metrics import compatibility, epipolar_error, transfer_error
 from fhgraph.simulate import simulate
 
@@ -89,6 +89,26 @@ def test_missing_columns_and_arrays(tmp_path, capsys, scene):
     np.savez(tmp_path / "m.npz", x1=x1, x2=scene.x2)
     assert main(["estimate", str(tmp_path / "m.npz"), "--json", str(tmp_path / "r.json")]) == 2
     assert "array 'x1' has NaN or inf" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("x2_shape, lab_shape, message", [
+    ((60, 3), None, r"array 'x2': expected shape \(N, 2\), pixel coordinates, got \(60, 3\)"),
+    ((59, 2), None, "arrays 'x1' and 'x2': 60 and 59 rows"),
+    ((60, 2), (59,), r"array 'label': expected shape \(60,\), one label per match, got \(59,\)"),
+])
+def test_npz_shapes_are_checked(tmp_path, x2_shape, lab_shape, message):
+    """The reader's NPZ arrays: x1, x2 (N, 2) with the same N, labels (N,) (fuzz finding: an x2 of
+    3 columns used to be returned as it was)."""
+    rng = np.random.default_rng(0)
+    arrays = {"x1": rng.normal(size=(60, 2)), "x2": rng.normal(size=x2_shape)}
+    if lab_shape:
+        arrays["label"] = np.zeros(lab_shape, int)
+    np.savez(tmp_path / "m.npz", **arrays)
+    with pytest.raises(CLIError, match=message):
+        read_matches(tmp_path / "m.npz", "label" if lab_shape else None)
+    np.savez(tmp_path / "e.npz", x1=np.zeros((0, 2)), x2=np.zeros((0, 2)))
+    with pytest.raises(CLIError, match="no matches"):
+        read_matches(tmp_path / "e.npz")
 
 
 def test_demo_rows_are_the_methods_they_name(capsys):

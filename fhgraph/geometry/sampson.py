@@ -241,10 +241,14 @@ class HomographyTerm(_LinearMaps):
         return lin[2:4], lin[4:6], lin[6], np.sqrt(a), ba, np.sqrt(d)
 
     def residuals(self, H: np.ndarray) -> np.ndarray:
+        """(2, N) whitened residuals r = L^-1 eps; inf (or NaN) where J J^T is singular at a match (an H
+        that is degenerate there, as a trial step of the solver can propose: its error is then inf,
+        and the step is refused), without a floating-point warning."""
         e1, a, _, d, w, _ = self._parts(H)
         r = np.empty((2, len(e1)))
-        np.divide(e1, np.sqrt(a), out=r[0])
-        np.divide(w, np.sqrt(d), out=r[1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(e1, np.sqrt(a), out=r[0])
+            np.divide(w, np.sqrt(d), out=r[1])
         return r
 
     def linearize(self, H: np.ndarray):
