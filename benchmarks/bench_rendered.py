@@ -1,0 +1,124 @@
+"""From two photos on pairs no parameter was tuned on: rendered rooms (``tests/rendering.py``).
+
+Each scene: two textured walls meeting in a vertical fold and the floor between them, seen from
+inside the corner by two cameras (f = 500 px, 512 x 512); camera 2 is moved by a random baseline
+(direction uniform on the sphere, length 0.3-1.0 units, the fold 8 units ahead) and turned by a
+random small rotation (each angle uniform in +-0.08 rad). Ground truth is exact: F from the cameras,
+the plane each pixel of view 1 shows. Per scene, side by side on the same matches
+(``fhgraph.match`` defaults):
+
+* F: Zhang distance to the cameras' F (``fhgraph.metrics.zhang_distance``, 20000 samples) of
+  ``fhgraph.estimate(x1, x2, None)`` at its defaults, of ``sigma="estimate"`` and of OpenCV
+  MAGSAC++ (``USAC_MAGSAC``, 1 px, 0.999, 10000); ratio ours / MAGSAC;
+* planes: a rendered plane with >= 20 matches is found when an estimated plane takes a plurality and
+  at least half of its matches from it (as ``bench_images.py``);
+* time: ``fhgraph.match`` + ``estimate`` against OpenCV's SIFT + ratio test + MAGSAC
+  (``bench_images.opencv_pipeline``), wall clock in-process, one run each.
+
+Run from the repository root: ``PYTHONPATH=. python benchmarks/bench_rendered.py [--scenes 20]``;
+writes ``benchmarks/results/rendered.md`` and ``rendered.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import fhgraph  # noqa: E402
+from bench_images import found_planes, opencv_pipeline  # noqa: E402
+from fhgraph.metrics import zhang_distance  # noqa: E402
+from rendering import SIZE, camera, render_planes, rotation  # noqa: E402
+
+OUT = REPO / "benchmarks" / "results"
+
+
+def room(rng):
+    """Two walls and the floor of a room corner, and the two cameras (see the module docstring): the
+    walls from 6 units above the camera to 2.5 below it, the floor 2.5 below."""
+    K = np.array([[500.0, 0, SIZE / 2], [0, 500.0, SIZE / 2], [0, 0, 1]])
+    d = rng.standard_normal(3)
+    baseline = d / np.linalg.norm(d) * rng.uniform(0.3, 1.0)
+    P1 = camera(K, np.eye(3), np.zeros(3))
+    P2 = camera(K, rotation(*rng.uniform(-0.08, 0.08, 3)), baseline)
+    fold = np.array([0.0, -6.0, 8.0])
+    left, right, up = np.array([-1.0, 0.0, -0.7]) * 9.0, np.array([1.0, 0.0, -0.7]) * 9.0, np.array([0.0, 8.5, 0.0])
+    floor = fold + up
+    return render_planes(rng, [(fold, left, up), (fold, right, up), (floor, 0.5 * left, 0.5 * right)], P1, P2)
+
+
+def one(seed: int) -> dict:
+    sc = room(np.random.default_rng(seed))
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = [Path(tmp) / f"{k}.png" for k in (1, 2)]
+        for p, img in zip(paths, sc.images):
+            cv2.imwrite(str(p), img)
+        t = time.perf_counter()
+        m = fhgraph.match(*paths)
+        r = fhgraph.estimate(m.x1, m.x2, None)
+        t_ours = time.perf_counter() - t
+        t = time.perf_counter()
+        opencv_pipeline(*paths)
+        t_cv = time.perf_counter() - t
+    re = fhgraph.estimate(m.x1, m.x2, None, sigma="estimate")
+    magsac, _ = cv2.findFundamentalMat(m.x1, m.x2, cv2.USAC_MAGSAC, 1.0, 0.999, 10000)
+    z = lambda F: zhang_distance(F, sc.F, (SIZE, SIZE), samples=20000, rng=0) if F is not None else np.inf  # noqa: E731
+    px = np.clip(np.rint(m.x1).astype(int), 0, SIZE - 1)
+    gt = sc.plane_map[px[:, 1], px[:, 0]]
+    out = {"seed": seed, "matches": int(len(m.x1)), "z_default": z(r.F), "z_estimate": z(re.F), "z_magsac": z(magsac),
+           "t_ours": t_ours, "t_cv": t_cv, "status": str(r.status)}
+    for name, res in (("default", r), ("estimate", re)):
+        big, hit = found_planes(gt, res.labels, list(res.H))
+        out[f"big_{name}"], out[f"hit_{name}"], out[f"planes_{name}"] = len(big), len(hit), len(res.H)
+    return out
+
+
+def markdown(rows) -> str:
+    L = ["# Rendered rooms: two walls and the floor, from two photos", "",
+         "Written by `benchmarks/bench_rendered.py` (its docstring says what is measured); scenes no parameter was "
+         "tuned on. Ratio = Zhang distance to the cameras' F, ours over MAGSAC++'s on the same matches.", "",
+         "| seed | matches | default / MAGSAC | estimate / MAGSAC | MAGSAC px | planes found (default) | "
+         "planes found (estimate) | time ours / OpenCV |",
+         "|---|---|---|---|---|---|---|---|"]
+    for w in rows:
+        L.append(f"| {w['seed']} | {w['matches']} | {w['z_default'] / w['z_magsac']:.2f} | "
+                 f"{w['z_estimate'] / w['z_magsac']:.2f} | {w['z_magsac']:.3f} | {w['hit_default']} of {w['big_default']} "
+                 f"({w['planes_default']} found) | {w['hit_estimate']} of {w['big_estimate']} ({w['planes_estimate']}) "
+                 f"| {w['t_ours'] / w['t_cv']:.2f} |")
+    L.append("")
+    for name in ("default", "estimate"):
+        r = np.array([w[f"z_{name}"] / w["z_magsac"] for w in rows])
+        L += [f"- {name}: F ratio median {np.median(r):.3f}, geometric mean {np.exp(np.mean(np.log(r))):.3f}, "
+              f"<= 1.2 on {int(np.sum(r <= 1.2))} of {len(r)}; rendered planes >= 20 matches found "
+              f"{sum(w[f'hit_{name}'] for w in rows)} of {sum(w[f'big_{name}'] for w in rows)}."]
+    tr = np.array([w["t_ours"] / w["t_cv"] for w in rows])
+    L.append(f"- time (default) / OpenCV: median {np.median(tr):.2f}, max {tr.max():.2f}.")
+    return "\n".join(L) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenes", type=int, default=20, help="number of random scenes (default 20)")
+    args = ap.parse_args(argv)
+    rows = []
+    for seed in range(args.scenes):
+        rows.append(one(seed))
+        print(rows[-1], flush=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "rendered.json").write_text(json.dumps(rows, indent=1))
+    (OUT / "rendered.md").write_text(markdown(rows))
+    print(markdown(rows))
+
+
+if __name__ == "__main__":
+    main()
