@@ -2,7 +2,9 @@
 
 Labels: k >= 0 = on plane k, -1 (:data:`NO_PLANE`) = a correct match on no plane (the epipolar term),
 -2 (:data:`OUTLIER`) = a wrong match (fails the epipolar test; takes no part in the estimate). Labels
-returned by ``fhgraph.estimate(labels=None)`` can be passed back in: -2 is excluded there.
+returned by ``fhgraph.estimate(labels=None)`` can be passed back in: -2 is excluded there (and each
+plane then takes part with all its matches, where the automatic estimate with sigma="auto" took it by
+its flat core at the measured noise, :func:`plane_cores`; the two F differ by that).
 """
 
 from __future__ import annotations
