@@ -56,7 +56,8 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    labels returned stay those of step 5: the planes at their search tolerance. A plane
    found at 1 px holds matches whose parallax off it is measurable at a noise of 0.1-0.4 px (its
    relief, points near it): their homography terms made F 1.6x MAGSAC's Zhang distance on SIFT
-   matches of the Corridor frames (median of 34 pairs; 0.81x with the cores, 0.72x with the loss as well).
+   matches of the Corridor frames (median of 34 pairs; 0.81x with the cores, 0.72x with the loss
+   as well; ``benchmarks/results/raw_real.md``).
 
 The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """

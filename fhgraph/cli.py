@@ -219,7 +219,8 @@ def read_matches(path, label_column=None):
             if a.ndim != 2 or a.shape[1] != 2:
                 raise CLIError(f"{path}: array {name!r}: expected shape (N, 2), pixel coordinates, got {a.shape}")
         if len(x1) != len(x2):
-            raise CLIError(f"{path}: arrays 'x1' and 'x2': {len(x1)} and {len(x2)} rows; expected one row per match in each")
+            raise CLIError(f"{path}: arrays 'x1' and 'x2': {len(x1)} and {len(x2)} rows; "
+                           "expected one row per match in each")
         if not len(x1):
             raise CLIError(f"{path}: no matches (arrays 'x1' and 'x2' have 0 rows)")
         if labels is not None and labels.shape != (len(x1),):
