@@ -399,7 +399,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
             break
         labels, use = new_labels, new_inl
     labels, use = best_sets
-    if auto and sigma_P > sigma:  # F and H refined at the measured noise (step 6)
+    if auto:  # F and H refined at the measured noise (step 6)
         best = _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng, method=method,
                                 parameterization=parameterization, options=options, priors=priors, robust=robust,
                                 relief=relief, calib=calib)
