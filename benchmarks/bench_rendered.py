@@ -13,7 +13,8 @@ the plane each pixel of view 1 shows. Per scene, side by side on the same matche
 * planes: a rendered plane with >= 20 matches is found when an estimated plane takes a plurality and
   at least half of its matches from it (as ``bench_images.py``);
 * time: ``fhgraph.match`` + ``estimate`` against OpenCV's SIFT + ratio test + MAGSAC
-  (``bench_images.opencv_pipeline``), wall clock in-process, one run each.
+  (``bench_images.opencv_pipeline``), wall clock in-process, one run each, after one untimed
+  scene.
 
 Run from the repository root: ``PYTHONPATH=. python benchmarks/bench_rendered.py [--scenes 20]``;
 writes ``benchmarks/results/rendered.md`` and ``rendered.json``.
@@ -110,6 +111,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", type=int, default=20, help="number of random scenes (default 20)")
     args = ap.parse_args(argv)
+    one(0)  # first calls (OpenCV's SIFT, imports, caches) out of the timings
     rows = []
     for seed in range(args.scenes):
         rows.append(one(seed))
