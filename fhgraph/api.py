@@ -301,7 +301,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     inl = sampson_F(F, x1, x2) < t_F
     if not planes:  # F alone, refined on the matches within the epipolar bound of the noise
         # under the robust F found at that noise ("auto": the one it was measured from, as in step 6)
-        F_sel = F_noise if auto and sigma_P > sigma and F_noise is not None else F
+        F_sel = F_noise if auto and sigma_P > sigma else F
         inl &= sampson_F(F_sel, x1, x2) < inlier_thresholds(sigma, level)[0]
         if inl.sum() < 8:
             raise DegenerateError(f"only {int(inl.sum())} matches are within the epipolar bound of sigma = "
@@ -420,19 +420,18 @@ def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng
     returned by ``estimate`` stay those of step 5 (the planes at their search tolerance). ``best``:
     the result of step 5.
     """
-    F0 = best.F if F_noise is None else F_noise
     t_F = inlier_thresholds(sigma, level)[0]
-    tight = use & (sampson_F(F0, x1, x2) < t_F)
+    tight = use & (sampson_F(F_noise, x1, x2) < t_F)
     for k in np.unique(labels[use & (labels >= 0)]):  # a plane with too few of them keeps all its matches
         if np.sum(tight & (labels == k)) < AUTO_MIN_POINTS:
             tight |= use & (labels == k)
-    est = plane_cores(F0, x1[tight], x2[tight], labels[tight], sigma=sigma, level=level, options=opts, rng=rng)
+    est = plane_cores(F_noise, x1[tight], x2[tight], labels[tight], sigma=sigma, level=level, options=opts, rng=rng)
     if robust is None and method != "linear":  # as for planes=False; IRLS until no weight moves by 0.01
         robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma, tolerance=NOISE_CAUCHY_TOLERANCE)
     try:
         r = estimate_labelled(x1[tight], x2[tight], est, method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
-                              initial=None if method == "linear" else {"F": F0}, relief=relief,
+                              initial=None if method == "linear" else {"F": F_noise}, relief=relief,
                               degeneracy_test=False, **calib)
     except DegenerateError:
         return best
