@@ -25,6 +25,11 @@ Writes ``benchmarks/results/calibrated.md`` (and ``calibrated.json``).
    camera 1's frame, degrees, median over (pair, plane); "cv2 oracle" = the best of
    ``cv2.decomposeHomographyMat``'s solutions for the DLT H_k of the same points (chosen with the truth).
 
+   **Truth check** (``_truth_check``): the NEES of the separate pose against the cameras' pose at the
+   matches' own noise level (5 expected when the cameras are independent of the matches; Wadham's and
+   Merton II's cameras are a bundle adjustment of the same corners, and come out far below), and the
+   joint-minus-PoseLib rotation error in units of the predicted rotation standard deviation.
+
    **Linked**: the same pairs and labels in one ``fhgraph.ViewGraph(K=...)`` (K of each view from its P),
    ``relief`` 0.0 and "estimate", ``links`` (), ("homography",), ("pose",) and both: median rotation and
    t-direction errors over the pairs.
@@ -53,7 +58,7 @@ import fhgraph
 from fhgraph.datasets import corridor, load_vgg, plane_labels_from_points3d
 from fhgraph.datasets.planes3d import plane_fit
 from fhgraph.evaluation import default_plane_threshold
-from fhgraph.geometry import dlt_homography
+from fhgraph.geometry import dlt_homography, sampson_F
 from fhgraph.geometry import essential as ess
 from fhgraph.simulate import simulate
 from fhgraph.verify import verify_labels
@@ -89,6 +94,21 @@ def _errors(R, t, Rt, tt):
     return ess.rotation_angle_deg(R, Rt), (np.nan if t is None else ess.angle_deg(t, tt))
 
 
+def _truth_check(rs, x1, x2, Rt, tt) -> dict:
+    """How independent the sequence's cameras are of these matches: the NEES of the separate (point-only)
+    pose against the cameras' pose, with its covariance at the noise of the matches (s^2 = sum of the
+    Sampson errors (14) under its F over N - 5); about 5 (the pose's dimension) when the cameras are an
+    independent truth, far below 5 when they were fitted to the same corners (a bundle adjustment of the
+    sequence: the point-only estimate then agrees with them better than its own uncertainty allows). Also its
+    rotation error over the predicted rotation standard deviation."""
+    s2 = float(np.sum(sampson_F(rs.F, x1, x2))) / (len(x1) - 5)
+    V = rs.covariance_pose() * s2 / SIGMA**2
+    e = np.concatenate([gtsam.Rot3(Rt).localCoordinates(gtsam.Rot3(rs.R)),
+                        gtsam.Unit3(tt).localCoordinates(gtsam.Unit3(rs.t))])
+    return {"nees": float(e @ np.linalg.solve(V, e)), "rotation_sd_deg": float(np.degrees(np.sqrt(np.trace(V[:3, :3])))),
+            "noise_px": float(np.sqrt(s2))}
+
+
 def run_sequence(seq, min_points=20):
     X = seq.points3d
     glob = plane_labels_from_points3d(X, threshold=default_plane_threshold(X), rng=0)
@@ -117,6 +137,7 @@ def run_sequence(seq, min_points=20):
             rec["joint_relief"] = _errors(rr.R, rr.t, Rt, tt)
             rs = fhgraph.estimate(x1, x2, labels, K1=K1, K2=K2, sigma=SIGMA, method="separate")
             rec["separate"] = _errors(rs.R, rs.t, Rt, tt)
+            rec["truth_check"] = _truth_check(rs, x1, x2, Rt, tt)
             m1, m2 = _calibrated(K1, x1), _calibrated(K2, x2)
             cvp = _opencv(m1, m2, 0.5 * (K1[0, 0] + K2[0, 0]))
             rec["opencv"] = _errors(*cvp, Rt, tt)
@@ -168,7 +189,12 @@ def summarize(name, rows, normals):
         med[m] = (float(np.nanmedian([r[m][0] for r in rows])), float(np.nanmedian([r[m][1] for r in rows])))
     nmed = {m: float(np.median([n[m] for n in normals])) if normals else None
             for m in ("joint", "separate", "cv2_oracle")}
-    return {"sequence": name, "pairs": len(rows), "plane_instances": len(normals), "median": med,
+    tc = [r["truth_check"] for r in rows]
+    truth = {"nees_median": float(np.median([c["nees"] for c in tc])), "nees_mean": float(np.mean([c["nees"] for c in tc])),
+             "rotation_sd_median": float(np.median([c["rotation_sd_deg"] for c in tc])),
+             "joint_relief_minus_poselib_in_sd": float(np.median([(r["joint_relief"][0] - r["poselib"][0])
+                                                                  / c["rotation_sd_deg"] for r, c in zip(rows, tc)]))}
+    return {"sequence": name, "pairs": len(rows), "plane_instances": len(normals), "median": med, "truth_check": truth,
             "normal_median": nmed, "statuses": sorted({r["status"] for r in rows}),
             "rotation_only_pairs": sum(r["status"] == "rotation_only" for r in rows)}
 
@@ -216,6 +242,22 @@ def _md(summaries, mc) -> str:
             v = s["median"][m]
             L.append(f"| {s['sequence']} | {s['pairs']} | {m} | {v[0]:.4f} | {v[1]:.4f} | {j[0] / v[0]:.3f} | "
                      f"{j[1] / v[1]:.3f} |")
+    L += ["", "### How independent is the truth? (`_truth_check`)", "",
+          "NEES of the separate (point-only) pose against the cameras' pose, its covariance at the noise of the "
+          "matches: about 5 when the cameras are independent of the matches and exact. The cameras of Wadham and "
+          "Merton II are the sequences' own 3D reconstruction (their README-3D), from the same corners "
+          "(reprojection RMS 0.19 and 0.22 px, the corner noise): a point-only estimate, which fits those corners "
+          "with the reconstruction's model, agrees with them better than its own uncertainty allows (NEES below "
+          "5), so these two rows measure agreement with that reconstruction more than accuracy, and they favour "
+          "point-only methods. The Corridor's cameras miss its corners by 0.55 px RMS: far beyond the noise (NEES "
+          "in the thousands; every method's t-direction error is about 2 degrees). Last column: median over pairs "
+          "of (joint_relief rotation error - PoseLib rotation error) / the predicted rotation s.d. of the pair.", "",
+          "| sequence | NEES median | NEES mean | predicted rotation s.d., median deg | (joint_relief - poselib) / s.d. |",
+          "|---|---|---|---|---|"]
+    for s in summaries:
+        c = s["truth_check"]
+        L.append(f"| {s['sequence']} | {c['nees_median']:.2f} | {c['nees_mean']:.2f} | {c['rotation_sd_median']:.4f} | "
+                 f"{c['joint_relief_minus_poselib_in_sd']:+.3f} |")
     L += ["", "## Linked: every pair of a sequence in one calibrated `ViewGraph(K=...)`", "",
           "The same pairs and labels; `links` chain them around the triplets of views: homography composition "
           "and/or relative-pose composition (R_ik = R_jk R_ij, t_ik in the plane of R_jk t_ij and t_jk). This uses "
