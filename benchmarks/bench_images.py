@@ -9,7 +9,8 @@ On bundled Corridor pairs (512 x 512), side by side in one run:
   are decoded from PNG inside both timings.
 * **F**: Zhang distance (``fhgraph.metrics.zhang_distance``, 50000 samples) to the F of the dataset's
   cameras (``fundamental_from_cameras(P_i, P_j)``), of our F and of MAGSAC's F on **the same
-  matches** (ours).
+  matches** (ours). The plane search is random (``rng``, default 0): a second table gives the F ratio and
+  the planes found for rng = 0..4 on the same matches (MAGSAC's F is OpenCV's, deterministic).
 * **planes**: the ground-truth plane of a match: it is triangulated with the cameras
   (``cv2.triangulatePoints``, reprojection error < 2 px in both views) and belongs to a 3D plane of
   ``plane_labels_from_points3d(points3d, threshold=CORRIDOR_PLANE_THRESHOLD, rng=0)`` (refit by
@@ -53,6 +54,8 @@ from fhgraph.metrics import zhang_distance
 PAIRS = [(0, 4), (0, 2), (3, 4), (2, 6), (5, 9), (0, 8)]
 MORE_PAIRS = [(i, j) for i in range(11) for j in range(i + 1, 11) if j - i in (1, 2, 4, 6, 8)]
 REPEATS = 5
+#: the plane detection's seeds of the seed table (rng = 0 .. SEEDS - 1; the library's default is 0)
+SEEDS = 5
 OUT = Path(__file__).resolve().parent / "results" / "images.md"
 
 
@@ -208,7 +211,12 @@ def main() -> None:
         big, hit = found_planes(gt, r.labels, list(r.H))
         groups = indistinguishable_groups(seq, i, j, m.x1, m.x2, gt, planes, L, r.sigma)
         gbig, ghit = found_groups(gt, r.labels, list(r.H), groups)
-        rows.append(dict(pair=f"{i}-{j}", n=len(m.x1), planes=len(r.H), outliers=int((~r.inliers).sum()),
+        seeds = []  # the plane search is random: the same matches with rng = 0..SEEDS-1 (0 is the default)
+        for seed in range(SEEDS):
+            rs = r if seed == 0 else fhgraph.estimate(m.x1, m.x2, None, rng=seed)
+            seeds.append((zhang_distance(rs.F, Fc, seq.image_size, samples=50_000, rng=0) / z_mag,
+                          len(found_planes(gt, rs.labels, list(rs.H))[1])))
+        rows.append(dict(pair=f"{i}-{j}", seeds=seeds, n=len(m.x1), planes=len(r.H), outliers=int((~r.inliers).sum()),
                          sigma=r.sigma, z_ours=z_ours, z_mag=z_mag, big=big, hit=hit, gbig=gbig, ghit=ghit,
                          gt_counts={g: int(np.sum(gt == g)) for g in big},
                          t_ours=np.median(t_ours), t_match=np.median(t_match), t_cv=np.median(t_cv)))
@@ -242,6 +250,12 @@ def main() -> None:
               f"docstring): {sum(len(w['ghit']) for w in rows)} of {sum(len(w['gbig']) for w in rows)}.",
               f"- whole CLI process `fhgraph images bt.000.png bt.004.png`: {cli_plain:.2f} s, with `--plot`: "
               f"{cli_plot:.2f} s (median of 3)."]
+    lines += ["", f"## The same matches with the plane search's rng = 0..{SEEDS - 1} (0 is the default, the table above)",
+              "", "| pair | ours / MAGSAC per rng | median | <= 1.2 | GT planes >= 20 found per rng |", "|---|---|---|---|---|"]
+    for w in rows:
+        q = np.array([z for z, _ in w["seeds"]])
+        lines.append(f"| {w['pair']} | {', '.join(f'{z:.2f}' for z in q)} | {np.median(q):.2f} | "
+                     f"{int(np.sum(q <= 1.2))} of {len(q)} | {', '.join(str(h) for _, h in w['seeds'])} of {len(w['big'])} |")
     lines += ["", f"## All {len(MORE_PAIRS)} pairs with j - i in (1, 2, 4, 6, 8) (no timing)", "",
               "| sigma | Zhang ours / MAGSAC, median | <= 1.2 | GT planes >= 20 found | groups found |",
               "|---|---|---|---|---|"]
