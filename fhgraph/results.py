@@ -109,6 +109,11 @@ class TwoViewResult(_ResultBase):
         prior_cost: the priors' part of the objective at the estimate (sum of squared whitened
             residuals times sigma^2, pixels squared), reported apart from final_cost.
         robust_cost: with a robust loss, sum_i rho(residuals_i), pixels squared (0 without one).
+            With ``labels=None``, iterations, initial_cost, final_cost, cost_history and robust_cost
+            are those of the last refinement, on its own matches (with sigma="auto": the matches
+            within the epipolar bound of the measured noise, each plane by its flat core; see
+            ``fhgraph.estimate``), while labels and residuals cover all matches: the (16) cost of the
+            returned labelling is sum(residuals[inliers] ** 2), which can exceed final_cost.
         method, parameterization, sigma: as estimated (sigma in pixels; parameterization
             "calibrated" with K1, K2).
         E, R, t, n: calibrated estimates only (K1, K2 given; else None): E = [t]_x R (3, 3); R (3, 3)

@@ -49,7 +49,8 @@ def two_view_summary(result, covariance: bool = True) -> str:
     """A dozen lines about a :class:`fhgraph.TwoViewResult`.
 
     Matches, inliers (on a plane / on no plane), outliers, the planes with their point counts, the
-    noise level sigma used, status, iterations and costs, F (three rows) and the epipole e2 in view
+    noise level sigma used, status, iterations and costs (and the cost (16) over all the inliers as
+    labelled when the last refinement ran on fewer: ``labels=None``), F (three rows) and the epipole e2 in view
     2, with the 1-sigma ellipse of its pixel position when ``covariance`` is true and
     ``result.covariance_e2()`` succeeds (it fails for linear estimates and for an epipole too far
     away to have a pixel covariance; the line then says why).
@@ -74,6 +75,10 @@ def two_view_summary(result, covariance: bool = True) -> str:
     else:
         lines.append(f"  status {result.status} after {result.iterations} iterations; cost (16) "
                      f"{result.initial_cost:.4g} -> {result.final_cost:.4g} px^2")
+        labelled = float(np.sum(np.asarray(result.residuals, dtype=float)[inliers] ** 2))
+        if abs(labelled - result.final_cost) > 1e-9 * max(1.0, labelled):  # the last refinement ran on a subset
+            lines.append(f"    (of the last refinement, on its own matches; over all inliers as labelled "
+                         f"{labelled:.4g} px^2)")
     if result.F is None:  # a calibrated pure rotation, or one homography without intrinsics
         why = "the matches show no translation" if str(result.status) == "rotation_only" else \
             "one homography holds the matches, F is not determined"

@@ -73,3 +73,21 @@ def test_helpers():
     lines = plane_counts_text(counts)
     assert len(lines) == 2 and lines[0].startswith("plane 0: 10 points, plane 1: 11") and "plane 7: 17" in lines[1]
     assert plane_counts_text({}) == ["none"]
+
+
+def test_summary_of_an_automatic_estimate_gives_the_cost_of_its_labelling():
+    """With sigma="auto" the last refinement runs on the flat plane cores, not on all the labelled inliers: the
+    summary says so and gives the (16) cost of the returned labels, recomputed here from F, H and the labels."""
+    from fhgraph.geometry import sampson_F, sampson_H
+
+    sc = simulate(3, sigma=0.5, points_per_plane=40, off_plane_points=40, rng=11)
+    r = fhgraph.estimate(sc.x1, sc.x2, None)
+    own = np.where(r.labels == -1, sampson_F(r.F, sc.x1, sc.x2), 0.0)
+    for k, H in r.H.items():
+        own = np.where(r.labels == k, sampson_H(H, sc.x1, sc.x2), own)
+    labelled = float(np.sum(own[r.inliers]))
+    assert labelled > r.final_cost * (1 + 1e-6)  # the refinement's matches are a subset here
+    line = next(line for line in r.summary().splitlines() if "as labelled" in line)
+    assert numbers(line)[-2] == pytest.approx(labelled, rel=1e-3)  # the last number is the 2 of px^2
+    sc1 = simulate(2, sigma=0.5, rng=4)
+    assert "as labelled" not in fhgraph.estimate(sc1.x1, sc1.x2, sc1.labels).summary()
