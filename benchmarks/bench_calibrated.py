@@ -27,7 +27,7 @@ Writes ``benchmarks/results/calibrated.md`` (and ``calibrated.json``).
 
    **Truth check** (``_truth_check``): the NEES of the separate pose against the cameras' pose at the
    matches' own noise level (5 expected when the cameras are independent of the matches; Wadham's and
-   Merton II's cameras are a bundle adjustment of the same corners, and come out far below), and the
+   Merton II's cameras are the sequences' own reconstruction from the same corners, and come out below), and the
    joint-minus-PoseLib rotation error in units of the predicted rotation standard deviation.
 
    **Linked**: the same pairs and labels in one ``fhgraph.ViewGraph(K=...)`` (K of each view from its P),
@@ -98,15 +98,15 @@ def _truth_check(rs, x1, x2, Rt, tt) -> dict:
     """How independent the sequence's cameras are of these matches: the NEES of the separate (point-only)
     pose against the cameras' pose, with its covariance at the noise of the matches (s^2 = sum of the
     Sampson errors (14) under its F over N - 5); about 5 (the pose's dimension) when the cameras are an
-    independent truth, far below 5 when they were fitted to the same corners (a bundle adjustment of the
-    sequence: the point-only estimate then agrees with them better than its own uncertainty allows). Also its
+    independent truth, below 5 when they were fitted to the same corners (a reconstruction of the sequence
+    from them: the point-only estimate then agrees with them better than its own uncertainty allows). Also its
     rotation error over the predicted rotation standard deviation."""
     s2 = float(np.sum(sampson_F(rs.F, x1, x2))) / (len(x1) - 5)
     V = rs.covariance_pose() * s2 / SIGMA**2
     e = np.concatenate([gtsam.Rot3(Rt).localCoordinates(gtsam.Rot3(rs.R)),
                         gtsam.Unit3(tt).localCoordinates(gtsam.Unit3(rs.t))])
-    return {"nees": float(e @ np.linalg.solve(V, e)), "rotation_sd_deg": float(np.degrees(np.sqrt(np.trace(V[:3, :3])))),
-            "noise_px": float(np.sqrt(s2))}
+    return {"nees": float(e @ np.linalg.solve(V, e)),
+            "rotation_sd_deg": float(np.degrees(np.sqrt(np.trace(V[:3, :3])))), "noise_px": float(np.sqrt(s2))}
 
 
 def run_sequence(seq, min_points=20):
@@ -190,7 +190,8 @@ def summarize(name, rows, normals):
     nmed = {m: float(np.median([n[m] for n in normals])) if normals else None
             for m in ("joint", "separate", "cv2_oracle")}
     tc = [r["truth_check"] for r in rows]
-    truth = {"nees_median": float(np.median([c["nees"] for c in tc])), "nees_mean": float(np.mean([c["nees"] for c in tc])),
+    nees = [c["nees"] for c in tc]
+    truth = {"nees_median": float(np.median(nees)), "nees_mean": float(np.mean(nees)),
              "rotation_sd_median": float(np.median([c["rotation_sd_deg"] for c in tc])),
              "joint_relief_minus_poselib_in_sd": float(np.median([(r["joint_relief"][0] - r["poselib"][0])
                                                                   / c["rotation_sd_deg"] for r, c in zip(rows, tc)]))}
@@ -252,7 +253,8 @@ def _md(summaries, mc) -> str:
           "point-only methods. The Corridor's cameras miss its corners by 0.55 px RMS: far beyond the noise (NEES "
           "in the thousands; every method's t-direction error is about 2 degrees). Last column: median over pairs "
           "of (joint_relief rotation error - PoseLib rotation error) / the predicted rotation s.d. of the pair.", "",
-          "| sequence | NEES median | NEES mean | predicted rotation s.d., median deg | (joint_relief - poselib) / s.d. |",
+          "| sequence | NEES median | NEES mean | predicted rotation s.d., median deg "
+          "| (joint_relief - poselib) / s.d. |",
           "|---|---|---|---|---|"]
     for s in summaries:
         c = s["truth_check"]

@@ -250,12 +250,14 @@ def main() -> None:
               f"docstring): {sum(len(w['ghit']) for w in rows)} of {sum(len(w['gbig']) for w in rows)}.",
               f"- whole CLI process `fhgraph images bt.000.png bt.004.png`: {cli_plain:.2f} s, with `--plot`: "
               f"{cli_plot:.2f} s (median of 3)."]
-    lines += ["", f"## The same matches with the plane search's rng = 0..{SEEDS - 1} (0 is the default, the table above)",
-              "", "| pair | ours / MAGSAC per rng | median | <= 1.2 | GT planes >= 20 found per rng |", "|---|---|---|---|---|"]
+    lines += ["", f"## The same matches with the plane search's rng = 0..{SEEDS - 1} (0 is the default, the table "
+              "above)", "", "| pair | ours / MAGSAC per rng | median | <= 1.2 | GT planes >= 20 found per rng |",
+              "|---|---|---|---|---|"]
     for w in rows:
         q = np.array([z for z, _ in w["seeds"]])
         lines.append(f"| {w['pair']} | {', '.join(f'{z:.2f}' for z in q)} | {np.median(q):.2f} | "
-                     f"{int(np.sum(q <= 1.2))} of {len(q)} | {', '.join(str(h) for _, h in w['seeds'])} of {len(w['big'])} |")
+                     f"{int(np.sum(q <= 1.2))} of {len(q)} | {', '.join(str(h) for _, h in w['seeds'])} "
+                     f"of {len(w['big'])} |")
     lines += ["", f"## All {len(MORE_PAIRS)} pairs with j - i in (1, 2, 4, 6, 8) (no timing)", "",
               "| sigma | Zhang ours / MAGSAC, median | <= 1.2 | GT planes >= 20 found | groups found |",
               "|---|---|---|---|---|"]

@@ -15,7 +15,8 @@ For the two kinds that put a hand-labelled plane point off our planes, the table
 are, in pixels, from the hand-labelled plane itself: the Sampson distance (15) to the homography fitted (DLT) to
 all of that plane's hand-labelled points, and the Sampson distance (14) to our F (median over those points).
 
-Writes ``benchmarks/results/adelaide_errors.md``. Run: ``PYTHONPATH=$PWD python benchmarks/diagnose_adelaide_errors.py``.
+Writes ``benchmarks/results/adelaide_errors.md``.
+Run: ``PYTHONPATH=$PWD python benchmarks/diagnose_adelaide_errors.py [--runs 5]``.
 """
 
 from __future__ import annotations
@@ -41,7 +42,8 @@ OUT = Path(__file__).resolve().parent / "results" / "adelaide_errors.md"
 
 
 def kinds(labels: np.ndarray, true: np.ndarray) -> np.ndarray:
-    """(N,) index into KINDS of each misclassified point, -1 where the point is right (``misclassification``'s matching)."""
+    """(N,) index into KINDS of each misclassified point, -1 where the point is right (the matching of
+    ``bench_adelaide.misclassification``)."""
     f = np.where(labels < 0, 0, labels + 1)
     C = np.zeros((int(f.max()) + 1, int(true.max()) + 1), dtype=np.int64)
     np.add.at(C, (f, true), 1)
@@ -83,15 +85,18 @@ def main(argv=None) -> None:
         total += 100 * share / 19
         print(name, f"{rows[-1][2]:.2f}", np.round(100 * share, 2), flush=True)
     L = ["# AdelaideRMF-H: the kinds of misclassified points (diagnosis)", "",
-         f"Written by `benchmarks/diagnose_adelaide_errors.py` (its docstring defines the kinds); `fhgraph.estimate(x1, "
-         f"x2, None)` at the defaults, {a.runs} runs (rng 0..{a.runs - 1}); shares in % of each scene's points, mean "
-         "over runs. Distances: median over the points of that kind, pixels, to the hand-labelled plane's own DLT "
-         "homography (Sampson (15)) and to our F (Sampson (14)).", "",
+         "Written by `benchmarks/diagnose_adelaide_errors.py` (its docstring defines the kinds); "
+         f"`fhgraph.estimate(x1, x2, None)` at the defaults, {a.runs} runs (rng 0..{a.runs - 1}); shares in % of "
+         "each scene's points, mean over runs. Distances: median over the points of that kind, pixels, to the "
+         "hand-labelled plane's own DLT homography (Sampson (15)) and to our F (Sampson (14)).", "",
          "| scene | N | error % | " + " | ".join(f"{k} %" for k in KINDS) + " | -1 vs plane: to its H, to F px "
          "| -2 vs plane: to its H, to F px |", "|---|---:|---:|" + "---:|" * len(KINDS) + "---|---|"]
 
-    def med(d):
-        return "-" if not d else f"{np.median([p[0] for p in d]):.2f}, {np.nanmedian([p[1] for p in d]):.2f}"
+    def med(d):  # the distance to F is nan where the result has no F (one homography holds the matches)
+        if not d:
+            return "-"
+        dF = [p[1] for p in d if np.isfinite(p[1])]
+        return f"{np.median([p[0] for p in d]):.2f}, " + (f"{np.median(dF):.2f}" if dF else "no F")
 
     for name, n, e, s, d in rows:
         L.append(f"| {name} | {n} | {e:.2f} | " + " | ".join(f"{v:.2f}" for v in s) + f" | {med(d[0])} | {med(d[1])} |")
