@@ -633,9 +633,26 @@ def _gric(residuals: np.ndarray, dims: np.ndarray, sigma: float, n_params: int) 
                  + np.log(4.0 * len(residuals)) * n_params)
 
 
-def _in_front(params: dict, ids: list, x1, x2, labels, K1, K2) -> float:
+#: a point on no plane takes part in the cheirality vote of a calibrated solution when its parallax (pixels, in
+#: view 2, from the transfer of x1 by the infinite homography K2 R K1^-1) is above this many sigma
+_DEPTH_SIGN_PARALLAX = 3.0
+#: ... and the points on no plane vote as a set when at least this many of them can (the 5 points that determine
+#: E); fewer, with planes labelled, leave the decision to the planes: one wrong match that lies near its epipolar
+#: line on the side behind the cameras must not veto every solution
+_MIN_DEPTH_VOTERS = 5
+
+
+def _in_front(params: dict, ids: list, x1, x2, labels, K1, K2, sigma: float) -> float:
     """The smallest, over the points on no plane and each plane's points, fraction of points in front
-    of both cameras (plane points at depth 1 / n_k^T m1 on their plane)."""
+    of both cameras (plane points at depth 1 / n_k^T m1 on their plane).
+
+    A point on no plane votes only when its parallax, the distance in view 2 between x2 and the
+    infinite homography's transfer K2 R K1^-1 x1, exceeds _DEPTH_SIGN_PARALLAX sigma: below it the
+    noise decides which side of the camera its triangulated depth falls (a match near the epipole, a
+    distant point). The points on no plane vote as a set when at least _MIN_DEPTH_VOTERS of them can;
+    with fewer the planes decide (with no plane labelled, all of them vote). A single match on no plane
+    behind the cameras (a wrong match near its epipolar line) used to veto every solution: 2 of 34
+    Corridor SIFT pairs with K, labels=None, raised DegenerateError."""
     R, t = params["R"], params["t"]
     m1 = np.column_stack([x1, np.ones(len(x1))]) @ np.linalg.inv(K1).T
     m2 = np.column_stack([x2, np.ones(len(x2))]) @ np.linalg.inv(K2).T
@@ -643,7 +660,14 @@ def _in_front(params: dict, ids: list, x1, x2, labels, K1, K2) -> float:
     off = labels < 0
     if off.any():
         z1, z2 = ess.triangulate_depths(R, t, m1[off], m2[off])
-        fracs.append(np.mean((z1 > 0) & (z2 > 0)))
+        y = (K2 @ R @ m1[off].T).T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            parallax = np.hypot(*(y[:, :2] / y[:, 2:3] - x2[off]).T)
+        sure = (parallax > _DEPTH_SIGN_PARALLAX * sigma) | ~np.isfinite(parallax)  # x1 mapped to infinity votes
+        if sure.sum() >= _MIN_DEPTH_VOTERS:
+            fracs.append(np.mean(((z1 > 0) & (z2 > 0))[sure]))
+        elif not ids:  # nothing else can tell the solutions apart
+            fracs.append(np.mean((z1 > 0) & (z2 > 0)))
     for pid, n in zip(ids, params["n"]):
         m = m1[labels == pid]
         z1 = 1.0 / (m @ n)
@@ -790,7 +814,7 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
         final = ref.problem.read(ref.out.values)
         res = with_pose(_result(c, params_c, ref), final, ids)
         if not any(_same_pose(res, r) for _, _, r in found):
-            found.append((_in_front(final, ids, x1, x2, labels, K1, K2), _objective(res, robust), res))
+            found.append((_in_front(final, ids, x1, x2, labels, K1, K2, res.sigma), _objective(res, robust), res))
     valid = sorted([f for f in found if f[0] >= 0.5], key=lambda f: f[1])
     rot = _rotation_only(c, frame, K1n, K2n)
     if rot is not None:

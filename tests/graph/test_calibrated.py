@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import fhgraph
+from fhgraph.geometry import camera_centre
 from fhgraph.geometry import essential as ess
 from fhgraph.geometry.frames import Frame
 from fhgraph.graph.keys import Keys
@@ -228,3 +229,31 @@ def test_labels_none_with_K_at_the_measured_noise():
     F = np.linalg.inv(K2).T @ ess.skew(r.t) @ r.R @ np.linalg.inv(K1)
     F, G = F / np.linalg.norm(F), r.F / np.linalg.norm(r.F)
     assert min(np.abs(F - G).max(), np.abs(F + G).max()) < 1e-9
+
+
+@pytest.mark.parametrize("behind", [1, 3])
+def test_a_few_matches_behind_the_cameras_do_not_veto_the_pose(behind):
+    """Points on no plane that triangulate behind the cameras although they satisfy F exactly (a scene point
+    mirrored through camera 1's centre projects to the same pixel in view 1 and onto its epipolar line in view
+    2: a wrong match on its epipolar line looks like that): fewer than the 5 that vote as a set leave the choice
+    of solution to the planes, and the pose is the true one (one of them used to make every solution invalid,
+    a DegenerateError)."""
+    sc = simulate(2, sigma=0.0, off_plane_points=0, points_per_plane=30, rng=5)
+    K1, K2, R, t, _ = _truth(sc)
+    C1 = camera_centre(sc.P1)
+    C1 = C1[:3] / C1[3]
+    Xh = np.column_stack([2 * C1 - sc.X[:behind], np.ones(behind)])  # mirrored through camera 1's centre
+    y1, y2 = Xh @ sc.P1.T, Xh @ sc.P2.T
+    x1 = np.vstack([sc.x1, y1[:, :2] / y1[:, 2:]])
+    x2 = np.vstack([sc.x2, y2[:, :2] / y2[:, 2:]])
+    labels = np.concatenate([sc.labels, np.full(behind, -1)])
+    np.testing.assert_allclose(x1[-behind:], sc.x1[:behind], atol=1e-9)  # same pixels in view 1
+    m1 = np.column_stack([x1[-behind:], np.ones(behind)]) @ np.linalg.inv(K1).T
+    m2 = np.column_stack([x2[-behind:], np.ones(behind)]) @ np.linalg.inv(K2).T
+    z1, z2 = ess.triangulate_depths(R, t, m1, m2)
+    assert np.all((z1 < 0) | (z2 < 0))  # behind a camera under the true pose
+    rng = np.random.default_rng(0)
+    x1n, x2n = x1 + 0.3 * rng.standard_normal(x1.shape), x2 + 0.3 * rng.standard_normal(x2.shape)
+    r = fhgraph.estimate(x1n, x2n, labels, K1=K1, K2=K2, sigma=0.3)
+    assert r.status == Status.CONVERGED
+    assert ess.rotation_angle_deg(r.R, R) < 1.0 and ess.angle_deg(r.t, t) < 3.0
