@@ -636,27 +636,24 @@ def _gric(residuals: np.ndarray, dims: np.ndarray, sigma: float, n_params: int) 
 #: a point on no plane takes part in the cheirality vote of a calibrated solution when its parallax (pixels, in
 #: view 2, from the transfer of x1 by the infinite homography K2 R K1^-1) is above this many sigma
 _DEPTH_SIGN_PARALLAX = 3.0
-#: ... and the points on no plane vote as a set when at least this many of them can (the 5 points that determine
-#: E); fewer, with planes labelled, leave the decision to the planes: one wrong match that lies near its epipolar
-#: line on the side behind the cameras must not veto every solution
-_MIN_DEPTH_VOTERS = 5
 
 
 def _in_front(params: dict, ids: list, x1, x2, labels, K1, K2, sigma: float) -> float:
-    """The smallest, over the points on no plane and each plane's points, fraction of points in front
-    of both cameras (plane points at depth 1 / n_k^T m1 on their plane).
-
-    A point on no plane votes only when its parallax, the distance in view 2 between x2 and the
-    infinite homography's transfer K2 R K1^-1 x1, exceeds _DEPTH_SIGN_PARALLAX sigma: below it the
-    noise decides which side of the camera its triangulated depth falls (a match near the epipole, a
-    distant point). The points on no plane vote as a set when at least _MIN_DEPTH_VOTERS of them can;
-    with fewer the planes decide (with no plane labelled, all of them vote). A single match on no plane
-    behind the cameras (a wrong match near its epipolar line) used to veto every solution: 2 of 34
-    Corridor SIFT pairs with K, labels=None, raised DegenerateError."""
+    """The smaller of: the fraction of each plane's points in front of both cameras (at depth
+    1 / n_k^T m1 on their plane; the smallest over the planes), and the fraction of all voting points in
+    front (every plane point, and the points on no plane whose parallax, the distance in view 2 between
+    x2 and the infinite homography's transfer K2 R K1^-1 x1, exceeds _DEPTH_SIGN_PARALLAX sigma: below
+    it the noise decides which side of the camera its triangulated depth falls; with none above it,
+    all of them vote). The points on no plane thus weigh by their number: without planes they decide
+    alone, with planes a few wrong matches near their epipolar lines (they triangulate on either side)
+    cannot veto a solution that puts every plane in front. (Requiring half of the points on no plane
+    in front on their own made every solution invalid, a DegenerateError, on 10 of 89 Corridor pairs with
+    K and labels=None: SIFT matches, and corner tracks with 30% wrong matches, where 1-6 wrong matches
+    were left on no plane.)"""
     R, t = params["R"], params["t"]
     m1 = np.column_stack([x1, np.ones(len(x1))]) @ np.linalg.inv(K1).T
     m2 = np.column_stack([x2, np.ones(len(x2))]) @ np.linalg.inv(K2).T
-    fracs = []
+    fracs, front, voters = [], 0, 0
     off = labels < 0
     if off.any():
         z1, z2 = ess.triangulate_depths(R, t, m1[off], m2[off])
@@ -664,15 +661,20 @@ def _in_front(params: dict, ids: list, x1, x2, labels, K1, K2, sigma: float) -> 
         with np.errstate(divide="ignore", invalid="ignore"):
             parallax = np.hypot(*(y[:, :2] / y[:, 2:3] - x2[off]).T)
         sure = (parallax > _DEPTH_SIGN_PARALLAX * sigma) | ~np.isfinite(parallax)  # x1 mapped to infinity votes
-        if sure.sum() >= _MIN_DEPTH_VOTERS:
-            fracs.append(np.mean(((z1 > 0) & (z2 > 0))[sure]))
-        elif not ids:  # nothing else can tell the solutions apart
-            fracs.append(np.mean((z1 > 0) & (z2 > 0)))
+        if not sure.any():
+            sure[:] = True
+        front += int(np.sum(((z1 > 0) & (z2 > 0))[sure]))
+        voters += int(sure.sum())
     for pid, n in zip(ids, params["n"]):
         m = m1[labels == pid]
         z1 = 1.0 / (m @ n)
         X2 = (z1[:, None] * m) @ R.T + t
-        fracs.append(np.mean((z1 > 0) & (X2[:, 2] > 0)))
+        ok = (z1 > 0) & (X2[:, 2] > 0)
+        fracs.append(float(np.mean(ok)))
+        front += int(ok.sum())
+        voters += len(ok)
+    if voters:
+        fracs.append(front / voters)
     return float(min(fracs)) if fracs else 1.0
 
 
@@ -832,9 +834,9 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
             return rot_res
     if not valid:
         if found:
-            raise DegenerateError("every calibrated solution puts more than half of the points on no plane or of "
-                                  "some plane behind a camera: the labels or the intrinsics are inconsistent with "
-                                  "the matches")
+            raise DegenerateError("every calibrated solution puts more than half of all the points, or of some "
+                                  "plane's points, behind a camera: the labels or the intrinsics are inconsistent "
+                                  "with the matches")
         raise DegenerateError("no pose can be found: F is not determined (fewer than 8 points and no plane with 2 "
                               "points off it) and the matches are not a pure rotation")
     best = valid[0][2]

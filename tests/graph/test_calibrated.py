@@ -231,13 +231,13 @@ def test_labels_none_with_K_at_the_measured_noise():
     assert min(np.abs(F - G).max(), np.abs(F + G).max()) < 1e-9
 
 
-@pytest.mark.parametrize("behind", [1, 3])
+@pytest.mark.parametrize("behind", [1, 3, 6])
 def test_a_few_matches_behind_the_cameras_do_not_veto_the_pose(behind):
     """Points on no plane that triangulate behind the cameras although they satisfy F exactly (a scene point
     mirrored through camera 1's centre projects to the same pixel in view 1 and onto its epipolar line in view
-    2: a wrong match on its epipolar line looks like that): fewer than the 5 that vote as a set leave the choice
-    of solution to the planes, and the pose is the true one (one of them used to make every solution invalid,
-    a DegenerateError)."""
+    2: a wrong match on its epipolar line looks like that), and no other point on no plane: they vote with the
+    60 plane points, and the pose is the true one (one of them used to make every solution invalid, a
+    DegenerateError)."""
     sc = simulate(2, sigma=0.0, off_plane_points=0, points_per_plane=30, rng=5)
     K1, K2, R, t, _ = _truth(sc)
     C1 = camera_centre(sc.P1)
