@@ -34,6 +34,15 @@ Writes ``benchmarks/results/calibrated.md`` (and ``calibrated.json``).
    ``relief`` 0.0 and "estimate", ``links`` (), ("homography",), ("pose",) and both: median rotation and
    t-direction errors over the pairs.
 
+   **Raw matches with K** (``raw_with_K``): ``fhgraph.estimate(x1, x2, None, K1=, K2=)`` (the defaults, and
+   ``relief="estimate"``) on the Corridor's SIFT pairs (``fhgraph.match``, the 34 pairs with j - i in 1, 2, 4,
+   6, 8) and on the three sequences' corner tracks (pairs sharing >= 30) with 30% wrong matches added
+   (uniform in the points' bounding box, seeded by the pair), against OpenCV's ``findEssentialMat`` +
+   ``recoverPose``, PoseLib's refinement of OpenCV's pose on OpenCV's inliers, and PoseLib's own robust
+   ``estimate_relative_pose`` (LO-RANSAC, 1 px); median errors over the pairs, and how many pairs each
+   method failed on (an exception or no pose). Also on the 20 rendered rooms of ``bench_rendered.py`` (exact
+   cameras, independent of the matches).
+
 2. **Monte Carlo covariance** (synthetic: ``simulate(2, sigma=1)``, fixed scene, ``--draws`` noise
    draws): the predicted covariance (``covariance_pose()`` 5x5, ``covariance_normal(k)``) at the
    noise-free points against the spread of the estimates around the truth: trace ratio (empirical /
@@ -88,6 +97,14 @@ def _poselib(m1, m2, R0, t0):
     pose.t = t0
     out, _ = poselib.refine_relative_pose(m1, m2, pose, cam, cam, {"loss_type": "TRIVIAL", "max_iterations": 100})
     return out.R, out.t / np.linalg.norm(out.t)
+
+
+def _poselib_ransac(m1, m2, f):
+    """PoseLib's own robust relative pose (LO-RANSAC, MSAC score, then its refinement on the inliers) on
+    calibrated coordinates, identity cameras, inlier bound 1 px over the focal length f."""
+    cam = {"model": "PINHOLE", "width": 2, "height": 2, "params": [1.0, 1.0, 0.0, 0.0]}
+    pose, _ = poselib.estimate_relative_pose(m1, m2, cam, cam, {"max_epipolar_error": 1.0 / f}, {})
+    return pose.R, pose.t / np.linalg.norm(pose.t)
 
 
 def _errors(R, t, Rt, tt):
@@ -183,6 +200,102 @@ def linked(seq, used) -> dict:
     return out
 
 
+#: the frame pairs of the Corridor's SIFT matches (those of ``bench_images.py``'s 34-pair table)
+SIFT_PAIRS = [(i, j) for i in range(11) for j in range(i + 1, 11) if j - i in (1, 2, 4, 6, 8)]
+RAW_METHODS = ("ours", "ours_relief", "opencv", "opencv_poselib", "poselib_ransac")
+
+
+def _raw_pair(x1, x2, K1, K2, Rt, tt) -> dict:
+    """Pose errors of every RAW_METHODS entry on raw matches (wrong ones included); None where it failed."""
+    out = {}
+    for key, relief in (("ours", 0.0), ("ours_relief", "estimate")):
+        try:
+            r = fhgraph.estimate(x1, x2, None, K1=K1, K2=K2, relief=relief)
+            out[key] = _errors(r.R, r.t, Rt, tt)
+        except (ValueError, fhgraph.DegenerateError) as exc:
+            out[key] = None
+            print(f"  {key} failed: {type(exc).__name__}: {str(exc)[:100]}", flush=True)
+    m1, m2 = _calibrated(K1, x1), _calibrated(K2, x2)
+    f = 0.5 * (K1[0, 0] + K2[0, 0])
+    E, mask = cv2.findEssentialMat(m1, m2, np.eye(3), cv2.RANSAC, 0.999, 1.0 / f)
+    if E is None:
+        out["opencv"] = out["opencv_poselib"] = None
+    else:
+        _, R, t, mask = cv2.recoverPose(E[:3], m1, m2, np.eye(3), mask=mask.copy())
+        out["opencv"] = _errors(R, t.ravel(), Rt, tt)
+        keep = mask.ravel() > 0
+        out["opencv_poselib"] = _errors(*_poselib(m1[keep], m2[keep], R, t.ravel()), Rt, tt)
+    out["poselib_ransac"] = _errors(*_poselib_ransac(m1, m2, f), Rt, tt)
+    return out
+
+
+def rendered_rooms(scenes: int = 20) -> list:
+    """``_raw_pair`` on the SIFT matches of ``bench_rendered.py``'s rendered rooms (seeds 0..scenes-1; exact
+    cameras, f = 500 px, independent of the matches)."""
+    import tempfile
+
+    import bench_rendered as br  # puts tests/ (the renderer) on the path
+
+    rows = []
+    K = np.array([[500.0, 0.0, br.SIZE / 2], [0.0, 500.0, br.SIZE / 2], [0.0, 0.0, 1.0]])
+    for seed in range(scenes):
+        sc = br.room(np.random.default_rng(seed))
+        with tempfile.TemporaryDirectory() as tmp:
+            paths = [Path(tmp) / f"{k}.png" for k in (1, 2)]
+            for p, img in zip(paths, sc.images):
+                cv2.imwrite(str(p), img)
+            m = fhgraph.match(*paths)
+        Rt, tt, _ = ess.relative_pose(*sc.P)
+        rows.append(_raw_pair(m.x1, m.x2, K, K, Rt, tt))
+    return rows
+
+
+def raw_with_K() -> dict:
+    """Raw matches with known intrinsics (``estimate(x1, x2, None, K1=, K2=)``): the Corridor's SIFT pairs
+    and the three sequences' corner tracks with 30% wrong matches (uniform in the points' bounding box, as
+    ``bench_raw_real.py``); pose errors per method, median over pairs, and failures."""
+    sets = {}
+    seq = corridor()
+    rows = []
+    for i, j in SIFT_PAIRS:
+        m = fhgraph.match(seq.image_paths[i], seq.image_paths[j])
+        K1 = ess.intrinsics_from_camera(seq.P[i], seq.points3d)[0]
+        K2 = ess.intrinsics_from_camera(seq.P[j], seq.points3d)[0]
+        Rt, tt, _ = ess.relative_pose(seq.P[i], seq.P[j], seq.points3d)
+        rows.append(_raw_pair(m.x1, m.x2, K1, K2, Rt, tt))
+    sets["corridor SIFT"] = rows
+    for name in ("corridor", "vgg_wadham_college", "vgg_merton_college_2"):
+        if name != "corridor" and not (DATA / name).exists():
+            continue
+        s = seq if name == "corridor" else load_vgg(DATA / name)
+        rows = []
+        for i in range(s.n_views):
+            for j in range(i + 1, s.n_views):
+                both = (s.tracks[:, i] >= 0) & (s.tracks[:, j] >= 0)
+                if both.sum() < 30:
+                    continue
+                x1, x2, X = s.corners[i][s.tracks[both, i]], s.corners[j][s.tracks[both, j]], s.points3d[both]
+                lo, hi = np.minimum(x1.min(0), x2.min(0)), np.maximum(x1.max(0), x2.max(0))
+                g = np.random.default_rng(100 * i + j)
+                n = int(round(0.3 / 0.7 * len(x1)))
+                x1 = np.vstack([x1, g.uniform(lo, hi, (n, 2))])
+                x2 = np.vstack([x2, g.uniform(lo, hi, (n, 2))])
+                K1, K2 = ess.intrinsics_from_camera(s.P[i], X)[0], ess.intrinsics_from_camera(s.P[j], X)[0]
+                Rt, tt, _ = ess.relative_pose(s.P[i], s.P[j], X)
+                rows.append(_raw_pair(x1, x2, K1, K2, Rt, tt))
+        sets[f"{name} tracks + 30% wrong"] = rows
+    sets["rendered rooms"] = rendered_rooms()
+    out = {}
+    for key, rows in sets.items():
+        out[key] = {"pairs": len(rows)}
+        for m in RAW_METHODS:
+            ok = [r[m] for r in rows if r[m] is not None]
+            out[key][m] = {"failed": len(rows) - len(ok),
+                           "rotation": float(np.nanmedian([e[0] for e in ok])) if ok else None,
+                           "t": float(np.nanmedian([e[1] for e in ok])) if ok else None}
+    return out
+
+
 def summarize(name, rows, normals):
     med = {}
     for m in ("joint", "joint_relief", "separate", "opencv", "poselib"):
@@ -230,7 +343,7 @@ def monte_carlo(draws, seed=21):
     return out
 
 
-def _md(summaries, mc) -> str:
+def _md(summaries, mc, raw=None) -> str:
     L = ["# Calibrated cameras: pose and plane normals (issue 17)", "",
          "Written by `benchmarks/bench_calibrated.py` (see its docstring for the protocol). Angles in degrees, "
          "medians over pairs; ratio = joint / other (<= 1 means the joint calibrated estimate is no worse).", "",
@@ -272,6 +385,20 @@ def _md(summaries, mc) -> str:
             name, relief = key.rsplit(", relief=", 1)
             L.append(f"| {s['sequence']} | {name} | {relief} | {v['rotation']:.4f} | {v['t']:.4f} | {pl[0]:.4f} | "
                      f"{pl[1]:.4f} | {v['links']['homography']}, {v['links']['pose']} | {v['seconds']:.1f} |")
+    if raw:
+        L += ["", "## Raw matches with K (`estimate(x1, x2, None, K1=, K2=)`)", "",
+              "Wrong matches included, labels detected (`raw_with_K`). ours: the defaults; ours_relief: "
+              "relief=\"estimate\"; opencv: `findEssentialMat` (RANSAC, 0.999, 1 px) + `recoverPose`; "
+              "opencv_poselib: PoseLib's `refine_relative_pose` on OpenCV's inliers from its pose; poselib_ransac: "
+              "PoseLib's `estimate_relative_pose` (its LO-RANSAC, 1 px). Median rotation / t-direction error "
+              "(degrees) over the pairs each method did not fail on; failed: raised or gave no pose.", "",
+              "| matches | pairs | " + " | ".join(RAW_METHODS) + " | failed (" + ", ".join(RAW_METHODS) + ") |",
+              "|---|---|" + "---|" * (len(RAW_METHODS) + 1)]
+        for key, v in raw.items():
+            cells = [f"{v[m]['rotation']:.4f} / {v[m]['t']:.4f}" if v[m]["rotation"] is not None else "-"
+                     for m in RAW_METHODS]
+            L.append(f"| {key} | {v['pairs']} | " + " | ".join(cells) + " | "
+                     + ", ".join(str(v[m]["failed"]) for m in RAW_METHODS) + " |")
     L += ["", "Statuses seen: " + "; ".join(f"{s['sequence']}: {', '.join(s['statuses'])} "
                                            f"({s['rotation_only_pairs']} rotation-only)" for s in summaries), "",
           "## Plane normals (angle to the normal of the 3D plane fit, camera 1's frame)", "",
@@ -306,12 +433,13 @@ def main(argv=None):
         summaries.append(summarize(name, rows, normals))
         summaries[-1]["linked"] = linked(seq, used)
         detail[name] = {"pairs": rows, "normals": normals}
+    raw = raw_with_K()
     mc = monte_carlo(a.draws)
     a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / "calibrated.md").write_text(_md(summaries, mc))
-    (a.out / "calibrated.json").write_text(json.dumps({"summaries": summaries, "monte_carlo": mc, "detail": detail},
-                                                      indent=1))
-    print(_md(summaries, mc))
+    (a.out / "calibrated.md").write_text(_md(summaries, mc, raw))
+    (a.out / "calibrated.json").write_text(json.dumps({"summaries": summaries, "monte_carlo": mc, "raw_with_K": raw,
+                                                       "detail": detail}, indent=1))
+    print(_md(summaries, mc, raw))
 
 
 if __name__ == "__main__":
