@@ -691,6 +691,10 @@ def _nearest_decomposition(H, R, t, K1, K2, x1, x2) -> np.ndarray:
     return sols[int(np.argmin(gap))][2]
 
 
+#: the rotation-only model must fit half of the matches within this bound of (15) over sigma^2 (chi2_2 at 99%)
+_ROTATION_FIT = float(chi2.ppf(0.99, 2))
+
+
 def _rotation_only(c: _Inputs, frame: Frame, K1n, K2n):
     """(problem, initial params, refined) of the rotation-only model on every point, or None when the
     points do not determine a homography."""
@@ -826,8 +830,13 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
             best = valid[0][2]
             s_g = best.sigma if sigma == "estimate" else sigma
             dims = np.where(labels < 0, 3, 2)
+            # a rotation wins by GRIC only when it explains the matches at the noise: at least half of them
+            # within the 99% bound of (15) (when the labels hold gross errors both fits can be bad, and the
+            # lower GRIC of two bad fits says nothing about the motion)
             rot_wins = _gric(rot_res.residuals, np.full(len(x1), 2), s_g, 3) < \
-                _gric(best.residuals, dims, s_g, 5 + 3 * len(ids))
+                _gric(best.residuals, dims, s_g, 5 + 3 * len(ids)) and \
+                float(np.median(rot_res.residuals**2)) <= s_g**2 * _ROTATION_FIT
+
         else:
             rot_wins = sigma == "estimate" or rot_res.final_cost / s_g**2 <= chi2.ppf(0.99, 2 * len(x1) - 3)
         if rot_wins:

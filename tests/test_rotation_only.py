@@ -36,3 +36,23 @@ def test_rotation_only_with_outlier_labels_keeps_them_out(rotation):
     np.testing.assert_array_equal(r.labels, labels)
     assert not r.inliers[:3].any() and r.inliers[3:].all()
     assert np.all(r.residuals[:3] > 10) and np.median(r.residuals[3:]) < 1.0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 27])
+def test_a_translating_scene_with_gross_errors_is_not_called_a_rotation(seed):
+    """Labels holding many gross errors (25 of 90 matches moved by up to 40 px) make both the calibrated and the
+    rotation-only least-squares fits bad; a rotation that explains under half of the matches at the noise must
+    not win by GRIC (it did, with a rotation 13-28 degrees off)."""
+    from fhgraph.geometry import essential as ess
+    from fhgraph.simulate import simulate
+
+    sc = simulate(2, sigma=0.2, points_per_plane=40, off_plane_points=10, rng=seed)
+    K1, _, _ = ess.intrinsics_from_camera(sc.P1)
+    K2, _, _ = ess.intrinsics_from_camera(sc.P2)
+    rng = np.random.default_rng(seed)
+    x2 = sc.x2.copy()
+    k = rng.choice(len(x2), 25, replace=False)
+    x2[k] += rng.uniform(-40, 40, (25, 2))
+    with pytest.warns(fhgraph.GrossOutlierWarning):
+        r = fhgraph.estimate(sc.x1, x2, sc.labels, K1=K1, K2=K2, sigma=0.2)
+    assert r.status != fhgraph.Status.ROTATION_ONLY and r.t is not None
