@@ -292,7 +292,8 @@ def raw_with_K() -> dict:
             ok = [r[m] for r in rows if r[m] is not None]
             out[key][m] = {"failed": len(rows) - len(ok),
                            "rotation": float(np.nanmedian([e[0] for e in ok])) if ok else None,
-                           "t": float(np.nanmedian([e[1] for e in ok])) if ok else None}
+                           "t": float(np.nanmedian([e[1] for e in ok])) if ok else None,
+                           "over_1deg": int(sum(e[0] > 1.0 for e in ok))}
     return out
 
 
@@ -391,14 +392,17 @@ def _md(summaries, mc, raw=None) -> str:
               "relief=\"estimate\"; opencv: `findEssentialMat` (RANSAC, 0.999, 1 px) + `recoverPose`; "
               "opencv_poselib: PoseLib's `refine_relative_pose` on OpenCV's inliers from its pose; poselib_ransac: "
               "PoseLib's `estimate_relative_pose` (its LO-RANSAC, 1 px). Median rotation / t-direction error "
-              "(degrees) over the pairs each method did not fail on; failed: raised or gave no pose.", "",
-              "| matches | pairs | " + " | ".join(RAW_METHODS) + " | failed (" + ", ".join(RAW_METHODS) + ") |",
-              "|---|---|" + "---|" * (len(RAW_METHODS) + 1)]
+              "(degrees) over the pairs each method did not fail on; failed: raised or gave no pose; > 1 deg: pairs "
+              "whose rotation error exceeds 1 degree.", "",
+              "| matches | pairs | " + " | ".join(RAW_METHODS) + " | failed (" + ", ".join(RAW_METHODS)
+              + ") | > 1 deg |",
+              "|---|---|" + "---|" * (len(RAW_METHODS) + 2)]
         for key, v in raw.items():
             cells = [f"{v[m]['rotation']:.4f} / {v[m]['t']:.4f}" if v[m]["rotation"] is not None else "-"
                      for m in RAW_METHODS]
             L.append(f"| {key} | {v['pairs']} | " + " | ".join(cells) + " | "
-                     + ", ".join(str(v[m]["failed"]) for m in RAW_METHODS) + " |")
+                     + ", ".join(str(v[m]["failed"]) for m in RAW_METHODS) + " | "
+                     + ", ".join(str(v[m]["over_1deg"]) for m in RAW_METHODS) + " |")
     L += ["", "Statuses seen: " + "; ".join(f"{s['sequence']}: {', '.join(s['statuses'])} "
                                            f"({s['rotation_only_pairs']} rotation-only)" for s in summaries), "",
           "## Plane normals (angle to the normal of the 3D plane fit, camera 1's frame)", "",
