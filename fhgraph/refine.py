@@ -837,8 +837,8 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
                 _gric(best.residuals, dims, s_g, 5 + 3 * len(ids)) and \
                 float(np.median(rot_res.residuals**2)) <= s_g**2 * _ROTATION_FIT
 
-        else:
-            rot_wins = sigma == "estimate" or rot_res.final_cost / s_g**2 <= chi2.ppf(0.99, 2 * len(x1) - 3)
+        else:  # no calibrated solution: the rotation, if it explains the matches at the noise (as above)
+            rot_wins = sigma == "estimate" or float(np.median(rot_res.residuals**2)) <= s_g**2 * _ROTATION_FIT
         if rot_wins:
             return rot_res
     if not valid:

@@ -56,3 +56,21 @@ def test_a_translating_scene_with_gross_errors_is_not_called_a_rotation(seed):
     with pytest.warns(fhgraph.GrossOutlierWarning):
         r = fhgraph.estimate(sc.x1, x2, sc.labels, K1=K1, K2=K2, sigma=0.2)
     assert r.status != fhgraph.Status.ROTATION_ONLY and r.t is not None
+
+
+def test_a_rotation_among_wrong_matches_from_raw_matches_with_K():
+    """labels=None with K: a pure rotation, 150 matches and 50 wrong ones. The detection's labels hold some of the
+    wrong matches, so no calibrated solution is valid and the rotation's least-squares fit is pulled by them; it
+    still explains more than half of the matches at the noise, and wins (it raised DegenerateError: the test was
+    the sum of all its residuals against chi-square); then it is refitted on the matches of its infinite
+    homography (the fit on the labelled inliers was 0.29 degrees off)."""
+    from fhgraph.geometry import essential as ess
+
+    rng = np.random.default_rng(0)
+    x1, x2, K, R = pure_rotation(rng, 150, 0.5)
+    x1 = np.vstack([x1, rng.uniform(x1.min(0), x1.max(0), (50, 2))])
+    x2 = np.vstack([x2, rng.uniform(x2.min(0), x2.max(0), (50, 2))])
+    r = fhgraph.estimate(x1, x2, None, K=K)
+    assert r.status == fhgraph.Status.ROTATION_ONLY and r.t is None
+    assert ess.rotation_angle_deg(r.R, R) < 0.1
+    assert r.inliers[:150].sum() >= 145 and r.inliers[150:].sum() <= 2
