@@ -162,6 +162,9 @@ def simulate(
             raise ValueError(f"{name}: expected a non-negative integer, got {val!r}")
     if not np.isfinite(sigma) or sigma < 0:
         raise ValueError(f"sigma: expected a finite non-negative number of pixels, got {sigma!r}")
+    if n_planes * points_per_plane + off_plane_points == 0:
+        raise ValueError(f"n_planes, points_per_plane, off_plane_points: the scene would have no points "
+                         f"({n_planes} planes of {points_per_plane}, {off_plane_points} off them)")
     if isinstance(relief, bool) or not isinstance(relief, (int, float, np.integer, np.floating)) or \
             not np.isfinite(relief) or relief < 0:
         raise ValueError(f"relief: expected a finite non-negative number of pixels, got {relief!r}")

@@ -74,3 +74,34 @@ def test_a_rotation_among_wrong_matches_from_raw_matches_with_K():
     assert r.status == fhgraph.Status.ROTATION_ONLY and r.t is None
     assert ess.rotation_angle_deg(r.R, R) < 0.1
     assert r.inliers[:150].sum() >= 145 and r.inliers[150:].sum() <= 2
+
+
+def test_translating_scenes_with_wrong_matches_are_not_called_rotations():
+    """40 random simulated scenes (1-3 planes, noise 0-2 px, general or sideways motion, every one translating)
+    with up to 39 wrong matches, K given, labels (the wrong ones on no plane) or labels=None: a rotation that does
+    not fit half of the matches at the noise must not win (before: 27% of such scenes were called rotations)."""
+    import warnings
+
+    from fhgraph.geometry import essential as ess
+    from fhgraph.simulate import simulate
+
+    rng = np.random.default_rng(11)
+    called = 0
+    for _ in range(40):
+        sigma = float(rng.choice([0.0, 0.2, 0.5, 1.0, 2.0]))
+        sc = simulate(int(rng.integers(1, 4)), sigma=sigma, points_per_plane=int(rng.integers(4, 40)),
+                      off_plane_points=int(rng.integers(0, 30)), motion=str(rng.choice(["general", "sideways"])),
+                      rng=int(rng.integers(1_000_000)))
+        K1, K2 = ess.intrinsics_from_camera(sc.P1)[0], ess.intrinsics_from_camera(sc.P2)[0]
+        nw = int(rng.integers(0, 40))
+        x1 = np.vstack([sc.x1, rng.uniform(sc.x1.min(0), sc.x1.max(0), (nw, 2))])
+        x2 = np.vstack([sc.x2, rng.uniform(sc.x2.min(0), sc.x2.max(0), (nw, 2))])
+        labels = np.concatenate([sc.labels, np.full(nw, -1)]) if rng.random() < 0.5 else None
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", fhgraph.GrossOutlierWarning)
+                r = fhgraph.estimate(x1, x2, labels, K1=K1, K2=K2)
+        except fhgraph.DegenerateError:
+            continue
+        called += r.status == fhgraph.Status.ROTATION_ONLY
+    assert called <= 1

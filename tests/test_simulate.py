@@ -52,3 +52,6 @@ def test_bad_arguments():
         simulate(1, motion="forward")
     with pytest.raises(ValueError, match="n_planes: expected a non-negative integer"):
         simulate(-1)
+    for args in ((0,), (2,)):  # no points at all: 0 planes and none off them, or planes of 0 points
+        with pytest.raises(ValueError, match="the scene would have no points"):
+            simulate(*args, points_per_plane=0 if args[0] else 20, off_plane_points=0)
