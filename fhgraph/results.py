@@ -32,7 +32,8 @@ class Status(str, enum.Enum):
     (DegenerateError) or be too small.
     LINEAR: a closed-form estimate (method="linear"), no iterations.
     ROTATION_ONLY: calibrated (K given), the matches show no translation (a rotation about the camera
-    centre explains them better, by GRIC): R estimated, F, e2, E, t None, n empty, every H[k] the infinite homography.
+    centre explains them better, by GRIC, and fits at least half of them within the 99% bound of (15) at
+    the noise): R estimated, F, e2, E, t None, n empty, every H[k] the infinite homography.
     PLANAR_AMBIGUOUS: calibrated, one plane and no point off it: the homography's two decompositions
     with every point in front of both cameras fit equally; the one with the lower cost is returned,
     the other in ``alternatives``.
