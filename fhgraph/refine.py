@@ -836,7 +836,6 @@ def estimate_calibrated(x1, x2, labels, *, K1, K2, method: str, sigma, initial=N
             rot_wins = _gric(rot_res.residuals, np.full(len(x1), 2), s_g, 3) < \
                 _gric(best.residuals, dims, s_g, 5 + 3 * len(ids)) and \
                 float(np.median(rot_res.residuals**2)) <= s_g**2 * _ROTATION_FIT
-
         else:  # no calibrated solution: the rotation, if it explains the matches at the noise (as above)
             rot_wins = sigma == "estimate" or float(np.median(rot_res.residuals**2)) <= s_g**2 * _ROTATION_FIT
         if rot_wins:
