@@ -24,7 +24,22 @@ from ..geometry import (
     to_homogeneous,
 )
 
-__all__ = ["compatible_batch", "compatible_fit", "compatible_homography", "dlt4_batch", "dlt_fit", "fit_plane"]
+__all__ = ["common_frame", "compatible_batch", "compatible_fit", "compatible_homography", "dlt4_batch", "dlt_fit",
+           "fit_plane"]
+
+
+def common_frame(x1, x2, F=None):
+    """(X1 (N, 3) homogeneous, x2n (N, 2), Fn (3, 3) unit norm or None, T1, T2, s): the (N, 2) pixel matches
+    and F (if given) in the frame of :func:`fhgraph.geometry.common_scale_transforms` (each view centred, one
+    scale s for both), where the plane searches and compatible fits work."""
+    T1, T2, s = common_scale_transforms(x1, x2)
+    X1 = to_homogeneous(x1) @ T1.T
+    x2n = (to_homogeneous(x2) @ T2.T)[:, :2]
+    Fn = None
+    if F is not None:
+        Fn = np.linalg.inv(T2).T @ F @ np.linalg.inv(T1)
+        Fn /= np.linalg.norm(Fn)
+    return X1, x2n, Fn, T1, T2, s
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -121,11 +136,7 @@ def compatible_homography(F, x1, x2) -> np.ndarray:
     x1, x2 = chk.check_pair(x1, x2)
     if len(x1) < 3:
         raise ValueError(f"x1, x2: a compatible homography needs at least 3 matches, got {len(x1)}")
-    T1, T2, _ = common_scale_transforms(x1, x2)
-    X1 = to_homogeneous(x1) @ T1.T
-    x2n = (to_homogeneous(x2) @ T2.T)[:, :2]
-    Fn = np.linalg.inv(T2).T @ F @ np.linalg.inv(T1)
-    Fn /= np.linalg.norm(Fn)
+    X1, x2n, Fn, T1, T2, _ = common_frame(x1, x2, F)
     e2 = left_null_vector(Fn)
     Hn = compatible_fit(skew(e2) @ Fn, e2, X1, x2n, steps=0)
     if Hn is None:

@@ -15,15 +15,13 @@ import numpy as np
 
 from .. import _checks as chk
 from ..geometry import (
-    common_scale_transforms,
     left_null_vector,
     normalize_matrix,
     sampson_F,
     skew,
-    to_homogeneous,
 )
 from ..options import as_options
-from .compatible import compatible_batch, dlt4_batch, fit_plane
+from .compatible import common_frame, compatible_batch, dlt4_batch, fit_plane
 from .labelling import energy_labels
 from .options import PlaneDetectionOptions
 from .robust_f import robust_F
@@ -274,13 +272,7 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
 
     n = len(x1)
     pool = np.ones(n, bool) if F is None else sampson_F(F, x1, x2) < t_F
-    T1, T2, s = common_scale_transforms(x1, x2)
-    X1 = to_homogeneous(x1) @ T1.T
-    x2n = (to_homogeneous(x2) @ T2.T)[:, :2]
-    Fn = None
-    if F is not None:
-        Fn = np.linalg.inv(T2).T @ F @ np.linalg.inv(T1)
-        Fn /= np.linalg.norm(Fn)
+    X1, x2n, Fn, _, _, s = common_frame(x1, x2, F)
     width = opts.min_width * sigma
     planes: list[np.ndarray] = []
     F_ok = pool.copy()

@@ -14,8 +14,9 @@ import math
 import numpy as np
 
 from .. import _checks as chk
-from ..geometry import common_scale_transforms, sampson_H, to_homogeneous
+from ..geometry import sampson_H
 from ..options import as_options
+from .compatible import common_frame
 from .options import PlaneDetectionOptions
 from .ransac import PlaneSearch
 from .thresholds import inlier_thresholds
@@ -96,11 +97,7 @@ def plane_cores(F, x1, x2, labels, *, sigma: float, level: float = 0.99, confide
     if not len(ids):
         return out
     t_H = inlier_thresholds(sigma, level)[1]
-    T1, T2, s = common_scale_transforms(x1, x2)
-    X1 = to_homogeneous(x1) @ T1.T
-    x2n = (to_homogeneous(x2) @ T2.T)[:, :2]
-    Fn = np.linalg.inv(T2).T @ F @ np.linalg.inv(T1)
-    Fn /= np.linalg.norm(Fn)
+    X1, x2n, Fn, _, _, s = common_frame(x1, x2, F)
     for k in ids:
         idx = np.flatnonzero(labels == k)
         if len(idx) < 4:
