@@ -58,6 +58,16 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    relief, points near it): their homography terms made F 1.6x MAGSAC's Zhang distance on SIFT
    matches of the Corridor frames (median of 34 pairs; 0.81x with the cores, 0.72x with the loss
    as well; ``benchmarks/results/raw_real.md``).
+7. The matches on no plane of the last refinement (also of ``planes=False``) are tested leave-one-out
+   (:func:`fhgraph.uncertainty.deletion_statistics`: a match's residual under the estimate refitted
+   without it, against that residual's covariance, above chi2_1(level)); those that fail are
+   outliers, and the estimate is refitted without them (at most ``DELETION_ROUNDS`` times). A wrong
+   match beyond the other matches, where they constrain F weakly, pulls F onto itself and passes the
+   usual test (a match 10 px off the true epipolar line left at 1.3 px, the epipole moved by 40 px).
+   Measured (``benchmarks/results/raw_covariance.md``; AdelaideRMF-H, 2 runs side by side): the
+   epipole's NEES at 1 px noise with 50 wrong matches among 290, mean 13.5 -> 10.0 (40 draws), the
+   median Sampson distance of the AdelaideRMF hand-labelled inliers 0.2556 -> 0.2461 px with the same
+   misclassification (5.34%), at 9% more time.
 
 The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """
@@ -95,6 +105,7 @@ from .front_end import refine_F, robust_sigma
 from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_homography, estimate_labelled
 from .results import Status, TwoViewResult
 from .robust import RobustLoss
+from .uncertainty import deletion_statistics
 from .verify import verify_labels
 
 __all__ = ["estimate", "AUTO_LEVEL", "AUTO_MIN_POINTS", "AUTO_PLANE_SIGMA", "AUTO_SUPPORT_DIVISOR",
@@ -116,6 +127,8 @@ NOISE_CAUCHY = 2.0
 #: ... with this IRLS tolerance in the last refinement of "auto" (weights settled to 0.01: the F of
 #: 1e-6 at 9% of the time instead of 25% over the estimate without the loss, AdelaideRMF-H)
 NOISE_CAUCHY_TOLERANCE = 1e-2
+#: refits of the last refinement without the matches that fail the leave-one-out test (_drop_influential)
+DELETION_ROUNDS = 3
 
 
 class GrossOutlierWarning(UserWarning):
@@ -316,6 +329,11 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
                               initial=None if method == "linear" else {"F": F_sel}, **calib)
+        if method != "linear" and r.F is not None:
+            r, kept = _drop_influential(r, x1[inl], x2[inl], np.full(int(inl.sum()), -1), level, method=method,
+                                        sigma=sigma, parameterization=parameterization, options=options,
+                                        priors=priors, robust=robust, relief=0.0, calib=calib)
+            inl[np.flatnonzero(inl)[~kept]] = False
         return _full_result(r, x1, x2, np.where(inl, -1, OUTLIER), inl)
     # the plane search sees at most opts.max_matches matches (a stratified subsample); the
     # re-assignment below labels all of them
@@ -404,9 +422,10 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         labels, use = new_labels, new_inl
     labels, use = best_sets
     if auto:  # F and H refined at the measured noise (step 6)
-        best = _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng, method=method,
+        best, dropped = _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng, method=method,
                                 parameterization=parameterization, options=options, priors=priors, robust=robust,
                                 relief=relief, calib=calib)
+        use = use & ~(dropped & (labels < 0))  # a plane's match beyond its flat core keeps its label
     return _full_result(best, x1, x2, np.where(use, labels, OUTLIER), use)
 
 
@@ -438,8 +457,62 @@ def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng
                               initial=None if method == "linear" else {"F": F_noise}, relief=relief,
                               degeneracy_test=False, **calib)
     except DegenerateError:
-        return best
-    return best if r.F is None else r
+        return best, np.zeros(len(x1), bool)
+    if r.F is None:
+        return best, np.zeros(len(x1), bool)
+    if method == "linear":
+        return r, np.zeros(len(x1), bool)
+    r, kept = _drop_influential(r, x1[tight], x2[tight], est, level, method=method, sigma=sigma,
+                                parameterization=parameterization, options=options, priors=priors, robust=robust,
+                                relief=relief, calib=calib)
+    dropped = np.zeros(len(x1), bool)
+    dropped[np.flatnonzero(tight)[~kept]] = True
+    return r, dropped
+
+
+def _drop_influential(r, x1, x2, labels, level, *, method, sigma, parameterization, options, priors, robust, relief,
+                      calib):
+    """The last refinement of automatic estimation without the matches on no plane that fail the
+    leave-one-out test (:func:`fhgraph.uncertainty.deletion_statistics` above the chi2_1 bound at
+    ``level``), refitted until none fails (at most ``DELETION_ROUNDS`` refits): a wrong match where the
+    other matches constrain F weakly (beyond them, near the edge of the image) pulls the estimate onto
+    itself and passes the usual test. (Plane points are not tested: real planes' relief fails the
+    flat model's test, and a plane's two rows hold a wrong match off it.)
+    Returns (the result, (n,) bool: the matches kept). A plane left with fewer than
+    ``AUTO_MIN_POINTS`` matches is dissolved into the matches on no plane."""
+    keep = np.ones(len(x1), bool)
+    labels = np.array(labels)
+    for _ in range(DELETION_ROUNDS):
+        off = np.flatnonzero(keep & (labels < 0))
+        if not len(off):
+            break
+        try:
+            stat, _ = deletion_statistics(r, x1[off], x2[off], labels[off], robust)
+        except (ValueError, np.linalg.LinAlgError):  # no covariance at this estimate: keep it as it is
+            break
+        bad = stat > chi2_quantile(level, 1)
+        if not bad.any():
+            break
+        trial = keep.copy()
+        trial[off[bad]] = False
+        lab = labels.copy()
+        for k in np.unique(lab[trial & (lab >= 0)]):
+            if np.sum(trial & (lab == k)) < AUTO_MIN_POINTS:
+                lab[lab == k] = -1
+        if trial.sum() < 8:
+            break
+        try:
+            r2 = estimate_labelled(x1[trial], x2[trial], lab[trial], method=method, sigma=sigma,
+                                   parameterization=parameterization, options=options, priors=priors, robust=robust,
+                                   initial={"F": r.F, "H": {int(k): r.H[k] for k in np.unique(lab[trial & (lab >= 0)])
+                                                            if k in r.H}},
+                                   relief=relief, degeneracy_test=False, **calib)
+        except DegenerateError:
+            break
+        if r2.F is None:
+            break
+        r, keep, labels = r2, trial, lab
+    return r, keep
 
 
 def _dominant_homography(x1, x2, inl, t_H):

@@ -38,9 +38,11 @@ import numpy as np
 
 from ._checks import check_points
 from .errors import DegenerateError
+from .geometry import epipolar_residuals, homography_residuals
+from .geometry.relief import relief_directions
 
 __all__ = ["Solution", "parameter_covariance", "covariance_F", "covariance_H", "covariance_e2",
-           "covariance_transfer", "marginals"]
+           "covariance_transfer", "marginals", "deletion_statistics"]
 
 
 def _normalized_jacobian(M: np.ndarray, dM: np.ndarray) -> np.ndarray:
@@ -317,3 +319,60 @@ def covariance_e2(result, homogeneous: bool = False, gauge_direction=None) -> np
 def covariance_transfer(result, plane, x, gauge_direction=None) -> np.ndarray:
     """(M, 2, 2) covariance, pixels squared, of the points H_k x for (M, 2) pixel points x of view 1."""
     return _solution(result).covariance_transfer(plane, x, gauge_direction)
+
+
+def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray, np.ndarray]:
+    """Leave-one-out test statistics of the points an estimate was fitted to: for each point, its
+    residual under the estimate refitted without it, standardized by that residual's covariance
+    (first order, the estimate's own covariance); chi-square with ``dof`` degrees of freedom (1 for a
+    point on no plane, 2 on a plane) when the point belongs to the model.
+
+    Why. A wrong match where the points constrain F or H_k weakly (beyond the others, near the edge
+    of the image) pulls the estimate onto itself: its residual at the estimate is small, and the
+    usual test against the chi-square bound passes it. Its residual under the estimate fitted
+    without it is not. With C_i the covariance of point i's residual rows (sigma^2, or sigma^2 I +
+    tau_k^2 u u^T on a plane with relief), M_i = J_i P J_i^T the covariance of the fitted residual
+    (J_i the rows' Jacobian in vec(F) or vec(H_k), P the estimate's covariance of it) and w_i its
+    IRLS weight under ``robust`` (1 without one), removing the point changes the fit by a rank-one
+    (rank-two) update (Sherman-Morrison): its residual becomes r_(i) = (C_i / w_i) (C_i / w_i -
+    M_i)^-1 r_i, of covariance V_i = C_i + M_i + M_i (C_i / w_i - M_i)^-1 M_i, and the statistic is
+    r_(i)^T V_i^-1 r_(i) (for w_i = 1 and one row: r_i^2 / (C_i (1 - h_i)), h_i = M_i / C_i the
+    point's leverage, the externally studentized residual of regression diagnostics).
+
+    ``x1``, ``x2``: (N, 2) pixel points the estimate was fitted to; ``labels``: their (N,) plane ids
+    as fitted (-1: on no plane); ``robust``: the estimate's :class:`fhgraph.robust.RobustLoss` or
+    None. Returns (statistic (N,), dof (N,)). Needs an estimate with F (raises ValueError otherwise).
+    """
+    labels = np.asarray(labels)
+    n = len(labels)
+    stat, dof = np.zeros(n), np.ones(n, dtype=int)
+    s2 = float(result.sigma) ** 2
+
+    def weights(d):
+        return robust.weight(d) if robust is not None else np.ones(len(d))
+
+    off = labels < 0
+    if off.any():
+        r, J = epipolar_residuals(result.F, x1[off], x2[off], jacobian=True)
+        M = np.einsum("ni,ij,nj->n", J, result.covariance_F(), J)
+        Cw = s2 / np.maximum(weights(np.abs(r)), 1e-12)
+        D = np.maximum(Cw - M, 1e-12 * s2)
+        stat[off] = (Cw / D * r) ** 2 / (s2 + M + M * M / D)
+    for k, H in result.H.items():
+        on = labels == k
+        if not on.any():
+            continue
+        r, J = homography_residuals(H, x1[on], x2[on], jacobian=True)  # (m, 2), (m, 2, 9)
+        M = np.einsum("nai,ij,nbj->nab", J, result.covariance_H(k), J)
+        C = np.broadcast_to(s2 * np.eye(2), M.shape).copy()
+        tau = float(result.relief.get(k, 0.0))
+        if tau > 0:
+            u = relief_directions(result.F, H, x1[on], x2[on])
+            C += tau * tau * u[:, :, None] * u[:, None, :]
+        Cw = C / np.maximum(weights(np.linalg.norm(r, axis=1)), 1e-12)[:, None, None]
+        Di = np.linalg.inv(Cw - M)
+        rl = np.einsum("nab,nbc,nc->na", Cw, Di, r)
+        V = C + M + M @ Di @ M
+        stat[on] = np.einsum("na,na->n", rl, np.linalg.solve(V, rl[:, :, None])[:, :, 0])
+        dof[on] = 2
+    return stat, dof

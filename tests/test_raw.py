@@ -202,3 +202,37 @@ def test_fifty_thousand_matches_do_not_take_the_process_down():
     assert out.returncode == 0, out.stderr[-2000:]
     planes, err = out.stdout.split()
     assert 3 <= int(planes) <= 5 and float(err) < 0.2
+
+
+def _leverage_draw(draw=37):
+    """The bench_raw_covariance scene (3 planes of 60, 60 off, 1 px noise, 50 wrong matches), draw 37: one
+    wrong match lies beyond the other matches of view 2, 10.3 px off its true epipolar line."""
+    sc = simulate(3, sigma=0.0, points_per_plane=60, off_plane_points=60, rng=5)
+    gen = np.random.default_rng(1)
+    for _ in range(draw + 1):
+        x1 = np.vstack([sc.x1 + gen.normal(0, 1.0, sc.x1.shape), gen.uniform(-256, 256, (50, 2))])
+        x2 = np.vstack([sc.x2 + gen.normal(0, 1.0, sc.x2.shape), gen.uniform(-256, 256, (50, 2))])
+    return sc, x1, x2
+
+
+@pytest.mark.parametrize("planes", [True, False])
+def test_a_wrong_match_that_pulls_F_onto_itself_fails_the_leave_one_out_test(planes, monkeypatch):
+    import fhgraph.api
+
+    sc, x1, x2 = _leverage_draw()
+    n = len(sc.x1)
+    far = n + np.flatnonzero(sampson_F(sc.F, x1[n:], x2[n:]) > 25.0)  # wrong matches > 5 sigma off F
+    e = np.linalg.svd(sc.F)[0][:, 2]
+    e_true = e[:2] / e[2]
+
+    def run():
+        r = fhgraph.estimate(x1, x2, None, rng=37, planes=planes)
+        d = r.e2[:2] / r.e2[2] - e_true
+        return r, float(d @ np.linalg.solve(r.covariance_e2(), d))
+
+    r, nees = run()
+    assert not r.inliers[far].any()
+    assert nees < 9.21  # chi2_2 at 99%
+    monkeypatch.setattr(fhgraph.api, "DELETION_ROUNDS", 0)  # without the test: the wrong match stays, F follows it
+    r0, nees0 = run()
+    assert r0.inliers[far].any() and nees0 > 9.21

@@ -178,3 +178,30 @@ def test_linear_has_no_covariance_and_results_pickle(results):
     np.testing.assert_allclose(r2.covariance_H(0), rs["reduced"].covariance_H(0))
     with pytest.raises(ValueError, match="plane: expected one of the estimated planes"):
         r2.covariance_H(9)
+
+
+@pytest.mark.parametrize("relief", [0.0, 0.7])
+def test_deletion_statistics_match_refits_without_the_point(relief):
+    # the first-order leave-one-out residual and its covariance against the estimate actually refitted
+    # without the point (on no plane: chi2_1; on a plane: chi2_2, with its relief in the covariance)
+    from fhgraph.geometry import epipolar_residuals, homography_residuals
+    from fhgraph.geometry.relief import relief_directions
+
+    sc = simulate(2, sigma=0.5, points_per_plane=20, off_plane_points=15, rng=3)
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5, relief=relief)
+    stat, dof = uncertainty.deletion_statistics(r, sc.x1, sc.x2, sc.labels)
+    assert np.array_equal(dof, np.where(sc.labels < 0, 1, 2))
+    for i in list(np.flatnonzero(sc.labels < 0)[:3]) + list(np.flatnonzero(sc.labels >= 0)[:3]):
+        m = np.arange(len(sc.x1)) != i
+        ri = fhgraph.estimate(sc.x1[m], sc.x2[m], sc.labels[m], sigma=0.5, relief=relief, initial={"F": r.F})
+        k = sc.labels[i]
+        if k < 0:
+            res, J = epipolar_residuals(ri.F, sc.x1[i:i + 1], sc.x2[i:i + 1], jacobian=True)
+            V = 0.25 + J @ ri.covariance_F() @ J.T
+        else:
+            res, J = homography_residuals(ri.H[k], sc.x1[i:i + 1], sc.x2[i:i + 1], jacobian=True)
+            res, J = res[0], J[0]
+            u = relief_directions(ri.F, ri.H[k], sc.x1[i:i + 1], sc.x2[i:i + 1])[0]
+            V = 0.25 * np.eye(2) + relief**2 * np.outer(u, u) + J @ ri.covariance_H(k) @ J.T
+        actual = float(res @ np.linalg.solve(V, res))
+        assert stat[i] == pytest.approx(actual, rel=2e-3, abs=1e-4)
