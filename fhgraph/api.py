@@ -58,16 +58,20 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    relief, points near it): their homography terms made F 1.6x MAGSAC's Zhang distance on SIFT
    matches of the Corridor frames (median of 34 pairs; 0.81x with the cores, 0.72x with the loss
    as well; ``benchmarks/results/raw_real.md``).
-7. The matches on no plane of the last refinement (also of ``planes=False``) are tested leave-one-out
+7. The matches on no plane of the last refinement (step 6 with "auto", else step 5; also
+   ``planes=False``) are tested leave-one-out
    (:func:`fhgraph.uncertainty.deletion_statistics`: a match's residual under the estimate refitted
    without it, against that residual's covariance, above chi2_1(level)); those that fail are
-   outliers, and the estimate is refitted without them (at most ``DELETION_ROUNDS`` times). A wrong
+   outliers, and the estimate is refitted without them (at most ``DELETION_ROUNDS`` times; not when
+   their Cook's distances add up to less than ``DELETION_INFLUENCE``, a move below half a standard
+   deviation). A wrong
    match beyond the other matches, where they constrain F weakly, pulls F onto itself and passes the
    usual test (a match 10 px off the true epipolar line left at 1.3 px, the epipole moved by 40 px).
-   Measured (``benchmarks/results/raw_covariance.md``; AdelaideRMF-H, 2 runs side by side): the
-   epipole's NEES at 1 px noise with 50 wrong matches among 290, mean 13.5 -> 10.0 (40 draws), the
-   median Sampson distance of the AdelaideRMF hand-labelled inliers 0.2556 -> 0.2461 px with the same
-   misclassification (5.34%), at 9% more time.
+   Measured side by side: the epipole's NEES at 1 px noise with 50 wrong matches among 290 (the
+   scene of ``benchmarks/bench_raw_covariance.py``, 40 draws), mean 13.5 -> 10.0, share above the
+   chi2_2 99% bound 0.28 -> 0.23; AdelaideRMF-H (2 runs), the median Sampson distance of the
+   hand-labelled inliers 0.2556 -> 0.2470 px with the same misclassification (5.34%), at 2% more time
+   (refitting whenever a match fails: 0.2461 px at 9%).
 
 The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """
@@ -129,6 +133,9 @@ NOISE_CAUCHY = 2.0
 NOISE_CAUCHY_TOLERANCE = 1e-2
 #: refits of the last refinement without the matches that fail the leave-one-out test (_drop_influential)
 DELETION_ROUNDS = 3
+#: ... made only when the failing matches' Cook's distances add up to at least this (the estimate would
+#: move by half its standard deviation or more); below it they are outliers and the estimate stays
+DELETION_INFLUENCE = 0.25
 
 
 class GrossOutlierWarning(UserWarning):
@@ -426,6 +433,11 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                                 parameterization=parameterization, options=options, priors=priors, robust=robust,
                                 relief=relief, calib=calib)
         use = use & ~(dropped & (labels < 0))  # a plane's match beyond its flat core keeps its label
+    elif method != "linear" and best.F is not None:  # step 7 on the last refinement's own matches and labels
+        best, kept = _drop_influential(best, x1[use], x2[use], labels[use], level, method=method, sigma=sigma,
+                                       parameterization=parameterization, options=options, priors=priors,
+                                       robust=robust, relief=relief, calib=calib)
+        use[np.flatnonzero(use)[~kept]] = False
     return _full_result(best, x1, x2, np.where(use, labels, OUTLIER), use)
 
 
@@ -477,17 +489,18 @@ def _drop_influential(r, x1, x2, labels, level, *, method, sigma, parameterizati
     ``level``), refitted until none fails (at most ``DELETION_ROUNDS`` refits): a wrong match where the
     other matches constrain F weakly (beyond them, near the edge of the image) pulls the estimate onto
     itself and passes the usual test. (Plane points are not tested: real planes' relief fails the
-    flat model's test, and a plane's two rows hold a wrong match off it.)
-    Returns (the result, (n,) bool: the matches kept). A plane left with fewer than
-    ``AUTO_MIN_POINTS`` matches is dissolved into the matches on no plane."""
+    flat model's test, and a plane's two rows hold a wrong match off it.) When the failing matches'
+    Cook's distances add up to less than ``DELETION_INFLUENCE`` they become outliers without a refit
+    (the estimate would move by less than half its standard deviation).
+    Returns (the result, (n,) bool: the matches kept)."""
     keep = np.ones(len(x1), bool)
-    labels = np.array(labels)
+    labels = np.asarray(labels)
     for _ in range(DELETION_ROUNDS):
         off = np.flatnonzero(keep & (labels < 0))
         if not len(off):
             break
         try:
-            stat, _ = deletion_statistics(r, x1[off], x2[off], labels[off], robust)
+            stat, _, cook = deletion_statistics(r, x1[off], x2[off], labels[off], robust)
         except (ValueError, np.linalg.LinAlgError):  # no covariance at this estimate: keep it as it is
             break
         bad = stat > chi2_quantile(level, 1)
@@ -495,23 +508,21 @@ def _drop_influential(r, x1, x2, labels, level, *, method, sigma, parameterizati
             break
         trial = keep.copy()
         trial[off[bad]] = False
-        lab = labels.copy()
-        for k in np.unique(lab[trial & (lab >= 0)]):
-            if np.sum(trial & (lab == k)) < AUTO_MIN_POINTS:
-                lab[lab == k] = -1
         if trial.sum() < 8:
             break
+        if cook[bad].sum() < DELETION_INFLUENCE:  # leaving them out would not move the estimate: no refit
+            keep = trial
+            break
         try:
-            r2 = estimate_labelled(x1[trial], x2[trial], lab[trial], method=method, sigma=sigma,
+            r2 = estimate_labelled(x1[trial], x2[trial], labels[trial], method=method, sigma=sigma,
                                    parameterization=parameterization, options=options, priors=priors, robust=robust,
-                                   initial={"F": r.F, "H": {int(k): r.H[k] for k in np.unique(lab[trial & (lab >= 0)])
-                                                            if k in r.H}},
+                                   initial={"F": r.F, "H": {int(k): r.H[k] for k in np.unique(labels[labels >= 0])}},
                                    relief=relief, degeneracy_test=False, **calib)
         except DegenerateError:
             break
         if r2.F is None:
             break
-        r, keep, labels = r2, trial, lab
+        r, keep = r2, trial
     return r, keep
 
 

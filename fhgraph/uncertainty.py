@@ -339,13 +339,18 @@ def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray
     r_(i)^T V_i^-1 r_(i) (for w_i = 1 and one row: r_i^2 / (C_i (1 - h_i)), h_i = M_i / C_i the
     point's leverage, the externally studentized residual of regression diagnostics).
 
+    The same update gives each point's influence, its Cook's distance: the move of the estimate's
+    parameters that removing it makes, in the metric of their covariance, r_i^T (C_i / w_i - M_i)^-1
+    M_i (C_i / w_i - M_i)^-1 r_i (1: a move of one standard deviation).
+
     ``x1``, ``x2``: (N, 2) pixel points the estimate was fitted to; ``labels``: their (N,) plane ids
     as fitted (-1: on no plane); ``robust``: the estimate's :class:`fhgraph.robust.RobustLoss` or
-    None. Returns (statistic (N,), dof (N,)). Needs an estimate with F (raises ValueError otherwise).
+    None. Returns (statistic (N,), dof (N,), Cook's distance (N,)). Needs an estimate with F (raises
+    ValueError otherwise).
     """
     labels = np.asarray(labels)
     n = len(labels)
-    stat, dof = np.zeros(n), np.ones(n, dtype=int)
+    stat, dof, cook = np.zeros(n), np.ones(n, dtype=int), np.zeros(n)
     s2 = float(result.sigma) ** 2
 
     def weights(d):
@@ -358,6 +363,7 @@ def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray
         Cw = s2 / np.maximum(weights(np.abs(r)), 1e-12)
         D = np.maximum(Cw - M, 1e-12 * s2)
         stat[off] = (Cw / D * r) ** 2 / (s2 + M + M * M / D)
+        cook[off] = r * r * M / (D * D)
     for k, H in result.H.items():
         on = labels == k
         if not on.any():
@@ -374,5 +380,7 @@ def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray
         rl = np.einsum("nab,nbc,nc->na", Cw, Di, r)
         V = C + M + M @ Di @ M
         stat[on] = np.einsum("na,na->n", rl, np.linalg.solve(V, rl[:, :, None])[:, :, 0])
+        q = np.einsum("nab,nb->na", Di, r)
+        cook[on] = np.einsum("na,nab,nb->n", q, M, q)
         dof[on] = 2
-    return stat, dof
+    return stat, dof, cook

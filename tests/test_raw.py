@@ -215,18 +215,21 @@ def _leverage_draw(draw=37):
     return sc, x1, x2
 
 
-@pytest.mark.parametrize("planes", [True, False])
-def test_a_wrong_match_that_pulls_F_onto_itself_fails_the_leave_one_out_test(planes, monkeypatch):
+@pytest.mark.parametrize("case", ["planes", "no planes", "K"])
+def test_a_wrong_match_that_pulls_F_onto_itself_fails_the_leave_one_out_test(case, monkeypatch):
     import fhgraph.api
 
     sc, x1, x2 = _leverage_draw()
+    kw = {"planes": case != "no planes"}
+    if case == "K":  # the calibrated model from raw matches (the same wrong match: rotation 0.87 deg off with it)
+        kw.update(K1=cv2.decomposeProjectionMatrix(sc.P1)[0], K2=cv2.decomposeProjectionMatrix(sc.P2)[0])
     n = len(sc.x1)
     far = n + np.flatnonzero(sampson_F(sc.F, x1[n:], x2[n:]) > 25.0)  # wrong matches > 5 sigma off F
     e = np.linalg.svd(sc.F)[0][:, 2]
     e_true = e[:2] / e[2]
 
     def run():
-        r = fhgraph.estimate(x1, x2, None, rng=37, planes=planes)
+        r = fhgraph.estimate(x1, x2, None, rng=37, **kw)
         d = r.e2[:2] / r.e2[2] - e_true
         return r, float(d @ np.linalg.solve(r.covariance_e2(), d))
 

@@ -189,7 +189,7 @@ def test_deletion_statistics_match_refits_without_the_point(relief):
 
     sc = simulate(2, sigma=0.5, points_per_plane=20, off_plane_points=15, rng=3)
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5, relief=relief)
-    stat, dof = uncertainty.deletion_statistics(r, sc.x1, sc.x2, sc.labels)
+    stat, dof, cook = uncertainty.deletion_statistics(r, sc.x1, sc.x2, sc.labels)
     assert np.array_equal(dof, np.where(sc.labels < 0, 1, 2))
     for i in list(np.flatnonzero(sc.labels < 0)[:3]) + list(np.flatnonzero(sc.labels >= 0)[:3]):
         m = np.arange(len(sc.x1)) != i
@@ -205,3 +205,7 @@ def test_deletion_statistics_match_refits_without_the_point(relief):
             V = 0.25 * np.eye(2) + relief**2 * np.outer(u, u) + J @ ri.covariance_H(k) @ J.T
         actual = float(res @ np.linalg.solve(V, res))
         assert stat[i] == pytest.approx(actual, rel=2e-3, abs=1e-4)
+        # Cook's distance: the move of F (or H_k) in the metric of its covariance (pseudo-inverse: rank 7 or 8)
+        M0, M1, S = (r.F, ri.F, r.covariance_F()) if k < 0 else (r.H[k], ri.H[k], r.covariance_H(k))
+        d = (M1 * np.sign(np.sum(M1 * M0)) - M0).ravel()
+        assert cook[i] == pytest.approx(float(d @ np.linalg.pinv(S, rcond=1e-10, hermitian=True) @ d), rel=0.05)
