@@ -36,7 +36,7 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
-from ._checks import check_points
+from ._checks import check_labels, check_pair, check_points
 from .errors import DegenerateError
 from .geometry import epipolar_residuals, homography_residuals
 from .geometry.relief import relief_directions
@@ -348,7 +348,17 @@ def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray
     None. Returns (statistic (N,), dof (N,), Cook's distance (N,)). Needs an estimate with F (raises
     ValueError otherwise).
     """
-    labels = np.asarray(labels)
+    x1, x2 = check_pair(x1, x2)
+    labels = check_labels(labels, len(x1))
+    if result.F is None:
+        raise ValueError("result: this estimate has no F (a pure rotation or a homography alone); the "
+                         "leave-one-out test needs one")
+    unknown = sorted(set(np.unique(labels[labels >= 0]).tolist()) - set(result.H))
+    if unknown:
+        raise ValueError(f"labels: plane ids {unknown[:5]} are not among the estimate's planes {sorted(result.H)}")
+    if np.any(labels == -2):
+        raise ValueError("labels: -2 (an outlier) marks a match the estimate was not fitted to; pass only "
+                         "the matches it was fitted to")
     n = len(labels)
     stat, dof, cook = np.zeros(n), np.ones(n, dtype=int), np.zeros(n)
     s2 = float(result.sigma) ** 2

@@ -209,3 +209,18 @@ def test_deletion_statistics_match_refits_without_the_point(relief):
         M0, M1, S = (r.F, ri.F, r.covariance_F()) if k < 0 else (r.H[k], ri.H[k], r.covariance_H(k))
         d = (M1 * np.sign(np.sum(M1 * M0)) - M0).ravel()
         assert cook[i] == pytest.approx(float(d @ np.linalg.pinv(S, rcond=1e-10, hermitian=True) @ d), rel=0.05)
+
+
+def test_deletion_statistics_name_bad_arguments():
+    sc = simulate(1, sigma=0.5, points_per_plane=20, off_plane_points=15, rng=3)
+    r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5)
+    with pytest.raises(ValueError, match="x1 and x2"):
+        uncertainty.deletion_statistics(r, sc.x1, sc.x2[:-1], sc.labels)
+    with pytest.raises(ValueError, match="labels: expected shape"):
+        uncertainty.deletion_statistics(r, sc.x1, sc.x2, sc.labels[:-1])
+    with pytest.raises(ValueError, match=r"labels: plane ids \[5\]"):
+        uncertainty.deletion_statistics(r, sc.x1, sc.x2, np.where(sc.labels == 0, 5, -1))
+    with pytest.raises(ValueError, match="-2"):
+        uncertainty.deletion_statistics(r, sc.x1, sc.x2, np.where(sc.labels == 0, 0, -2))
+    with pytest.raises(ValueError, match="x1"):
+        uncertainty.deletion_statistics(r, np.full_like(sc.x1, np.nan), sc.x2, sc.labels)
