@@ -407,6 +407,12 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
         except DegenerateError:
             if best is not None:
                 break
+            ids = np.unique(labels[use & (labels >= 0)])
+            if len(ids) == 1 and np.sum(use & (labels < 0)) < 2:  # the re-assignment left one plane and no
+                # parallax off it (F is not determined): as when the planar test finds none
+                return _one_homography(x1, x2, use & (labels == ids[0]), method=method, sigma=sigma,
+                                       parameterization=parameterization, options=options, priors=priors,
+                                       robust=robust, relief=relief, calib=calib, t_H=t_H)
             raise
         plane_sigma = None
         if auto:  # each plane's own tolerance: sigma^2 + tau_k^2, its relief measured from its matches

@@ -7,6 +7,7 @@ import pytest
 import fhgraph
 from fhgraph.geometry.essential import rotation_angle_deg
 from fhgraph.metrics import transfer_error
+from fhgraph.results import Status
 from fhgraph.simulate import simulate
 from scenes import K_ROTATION, pure_rotation
 
@@ -163,3 +164,17 @@ def test_parallax_test_on_real_parallax_and_on_wrong_matches():
         wrong = slice(len(sc.x1), None)
         chance.append(parallax_log10_nfa(sc.H[0], x1[wrong], x2[wrong], t_F, np.random.default_rng(0))[0])
     assert np.mean(np.array(chance) > 0) >= 0.9  # wrong matches alone: no parallax
+
+
+def test_a_rotation_whose_parallax_the_reassignment_removes_is_one_homography():
+    # a pure rotation among wrong matches: the planar test saw parallax (wrong matches on the lines of
+    # one epipole), the re-assignment then left 1 match off the plane; this raised DegenerateError
+    g = np.random.default_rng(11)
+    for _ in range(94):
+        s, n, nw = float(g.choice([0.2, 0.5, 1.0])), int(g.integers(60, 200)), int(g.integers(10, 80))
+        x1, x2, _, _ = pure_rotation(g, n, s)
+        x1 = np.vstack([x1, g.uniform(x1.min(0), x1.max(0), (nw, 2))])
+        x2 = np.vstack([x2, g.uniform(x2.min(0), x2.max(0), (nw, 2))])
+    r = fhgraph.estimate(x1, x2, None, rng=0)
+    assert r.status == Status.HOMOGRAPHY_ONLY and r.F is None
+    assert r.inliers[:n].all() and not r.inliers[n:].any()
