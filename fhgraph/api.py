@@ -20,7 +20,8 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    One homography (here for ``planes=False``, after step 3 otherwise): when a single homography
    holds the matches and the others show no parallax - fewer than a plane's minimum (below) of them
    on the epipolar lines of one F = [e2]x H, or no more than chance puts there (the a-contrario test
-   of :mod:`fhgraph.detection.parallax`) - they cannot be told from wrong matches, which the freedom
+   of :mod:`fhgraph.detection.parallax`, at ``PARALLAX_NFA_SHARE`` = 0.1 of the detection's
+   ``max_nfa``) - they cannot be told from wrong matches, which the freedom
    of F fits (F = [e2]x H fits any 2 matches off the homography exactly): the matches off it are
    outliers and, without intrinsics, the homography alone is estimated (``Status.HOMOGRAPHY_ONLY``,
    F None); with K1, K2 the calibrated estimate of its matches (``Status.ROTATION_ONLY`` or
@@ -131,6 +132,13 @@ NOISE_CAUCHY = 2.0
 #: ... with this IRLS tolerance in the last refinement of "auto" (weights settled to 0.01: the F of
 #: 1e-6 at 9% of the time instead of 25% over the estimate without the loss, AdelaideRMF-H)
 NOISE_CAUCHY_TOLERANCE = 1e-2
+#: the planar test (_no_parallax) calls parallax significant below this share of the detection's max_nfa: a
+#: planar scene or a pure rotation called 3D gets an F fitted to wrong matches with no sign of it, a 3D
+#: scene called planar says so (Status.HOMOGRAPHY_ONLY). Measured with max_nfa = 1 (120 random pure
+#: rotations with 10-80 wrong matches; 600 random translating scenes, 1-3 planes, 8-30 points off them, up
+#: to 60 wrong): share 1, F given to 10 rotations; 0.1, to 1, and 9 more translating scenes (4 of them
+#: with F errors of 2.5-13 sigma) come back homography alone (15 already did)
+PARALLAX_NFA_SHARE = 0.1
 #: refits of the last refinement without the matches that fail the leave-one-out test (_drop_influential)
 DELETION_ROUNDS = 3
 #: ... made only when the failing matches' Cook's distances add up to at least this (the estimate would
@@ -552,13 +560,13 @@ def _no_parallax(x1, x2, on, F, t_F, t_H, opts, min_points):
     """None when the matches off the homography of the matches ``on`` show parallax: at least
     ``min_points`` of them (what a plane needs) on the epipolar lines of one F = [e2]x H, and more than
     chance puts there (the a-contrario test of :func:`fhgraph.detection.parallax.parallax_log10_nfa` at
-    the detection's ``max_nfa``; the epipole of the robust F among the hypotheses). Otherwise the (N,)
+    ``PARALLAX_NFA_SHARE`` of the detection's ``max_nfa``; the epipole of the robust F among the hypotheses). Otherwise the (N,)
     matches within t_H of that homography: one homography, the other matches wrong."""
     H = dlt_fit(x1[on], x2[on])
     near = sampson_H(H, x1, x2) < t_H
     nfa, par = parallax_log10_nfa(H, x1[~near], x2[~near], t_F, np.random.default_rng(0),
                                   epipoles=left_null_vector(F))  # F^T e2 = 0
-    significant = nfa <= math.log10(opts.max_nfa if opts.max_nfa is not None else 1.0)
+    significant = nfa <= math.log10(PARALLAX_NFA_SHARE * (opts.max_nfa if opts.max_nfa is not None else 1.0))
     return None if significant and par.sum() >= min_points else near
 
 

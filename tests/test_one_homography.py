@@ -178,3 +178,19 @@ def test_a_rotation_whose_parallax_the_reassignment_removes_is_one_homography():
     r = fhgraph.estimate(x1, x2, None, rng=0)
     assert r.status == Status.HOMOGRAPHY_ONLY and r.F is None
     assert r.inliers[:n].all() and not r.inliers[n:].any()
+
+
+def test_wrong_matches_on_the_lines_of_one_epipole_do_not_make_a_rotation_3d(monkeypatch):
+    # 50 wrong matches among 200 of a pure rotation: 9 of them fall within the 1 px epipolar bound of one
+    # F = [e2]x H, an NFA of 0.19; significant at the plane search's bound (1), not at the planar test's (0.1)
+    import fhgraph.api
+
+    g = np.random.default_rng(11)
+    for _ in range(5):
+        x1, x2, _, _ = pure_rotation(g, 150, 0.5)
+        x1 = np.vstack([x1, g.uniform(x1.min(0), x1.max(0), (50, 2))])
+        x2 = np.vstack([x2, g.uniform(x2.min(0), x2.max(0), (50, 2))])
+    r = fhgraph.estimate(x1, x2, None, rng=0)
+    assert r.status == Status.HOMOGRAPHY_ONLY and r.inliers[:150].all() and not r.inliers[150:].any()
+    monkeypatch.setattr(fhgraph.api, "PARALLAX_NFA_SHARE", 1.0)
+    assert fhgraph.estimate(x1, x2, None, rng=0).F is not None
