@@ -474,6 +474,8 @@ def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng
     for k in np.unique(labels[use & (labels >= 0)]):  # a plane with too few of them keeps all its matches
         if np.sum(tight & (labels == k)) < AUTO_MIN_POINTS:
             tight |= use & (labels == k)
+    if tight.sum() < 8:  # too few within the noise's bound to refine F on (the search's matches stand)
+        return best, np.zeros(len(x1), bool)
     est = plane_cores(F_noise, x1[tight], x2[tight], labels[tight], sigma=sigma, level=level, options=opts, rng=rng)
     if robust is None and method != "linear":  # as for planes=False; IRLS until no weight moves by 0.01
         robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma, tolerance=NOISE_CAUCHY_TOLERANCE)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import fhgraph
+from fhgraph.geometry.essential import rotation_angle_deg
 from scenes import pure_rotation
 
 
@@ -105,3 +106,18 @@ def test_translating_scenes_with_wrong_matches_are_not_called_rotations():
             continue
         called += r.status == fhgraph.Status.ROTATION_ONLY
     assert called <= 1
+
+
+def test_a_rotation_with_few_matches_within_the_noise_bound_keeps_the_search_estimate():
+    # 10 matches of a pure rotation at 0.01 px and 8 wrong ones: 3 matches lie within the epipolar bound
+    # of the measured noise, too few to refine on; this raised the labelled path's ValueError
+    rng = np.random.default_rng(5)
+    for _ in range(359):  # the 359th scene of a random sweep (10-120 matches, 0-40 wrong)
+        n, sigma, nw = int(rng.integers(10, 120)), float(rng.choice([0.01, 0.2, 0.5, 1.0, 2.0])), int(rng.integers(0, 40))
+        x1, x2, K, R = pure_rotation(rng, n, sigma)
+        if nw:
+            x1 = np.vstack([x1, rng.uniform(x1.min(0), x1.max(0), (nw, 2))])
+            x2 = np.vstack([x2, rng.uniform(x2.min(0), x2.max(0), (nw, 2))])
+    assert (n, sigma, nw) == (10, 0.01, 8)
+    r = fhgraph.estimate(x1, x2, None, K=K)
+    assert rotation_angle_deg(r.R, R) < 0.1
