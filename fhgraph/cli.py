@@ -85,8 +85,6 @@ def _run_sequence(seq, args, image_size=None, where=None) -> int:
         if pair[0] == pair[1]:
             raise CLIError("--pair: expected two different views")
         pair = tuple(sorted(pair))
-    if args.detect_sigma is not None and args.planes != "2d":
-        raise CLIError("--detect-sigma: only used with --planes 2d")
     opts = EvaluationOptions(sigma=args.sigma, samples=args.samples, plane_threshold=args.plane_threshold,
                              detect_sigma=args.detect_sigma)
     if args.linked and args.planes != "3d":
@@ -441,8 +439,8 @@ def _add_eval_args(p):
                    help="plane labels from RANSAC on the 3D points (global) or per-pair 2D detection")
     p.add_argument("--sigma", type=_positive_float, default=0.5, help="corner noise, px (default 0.5)")
     p.add_argument("--detect-sigma", type=_sigma_arg, default=None,
-                   help="with --planes 2d: the detection's noise level, px, or 'estimate' (per pair, from "
-                        "its matches); default: --sigma")
+                   help="the label verification's noise level (and with --planes 2d the detection's), px, "
+                        "or 'estimate' (per pair, from its matches); default: --sigma")
     p.add_argument("--samples", type=_positive_int, default=50_000,
                    help="Zhang distance samples each way (default 50000)")
     p.add_argument("--plane-threshold", type=_positive_float, default=None,

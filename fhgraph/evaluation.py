@@ -19,6 +19,12 @@ sigma^2 chi2_2(level) goes back to -1, and planes left with fewer than 8 points 
 The 2D detection's noise level matters: on the Corridor the matches show about 0.24 px, and
 detecting at the evaluation's 0.5 px merges planes (mean distance to CALI: SIMU 5.79 against LM
 5.09); ``detect_sigma="estimate"`` (per pair, from its matches) gives SIMU 5.05.
+With ``planes="3d"``, ``detect_sigma`` sets the verification's noise level alone. Verifying at each
+pair's measured noise (``"estimate"``) instead of the fixed 0.5 px keeps fewer plane points (Corridor
+105 against 118 per pair) and moves the mean distance to CALI (SIMU / LM / RELIEF): Corridor 4.18 /
+5.05 / 4.25 -> 4.58 / 5.05 / 4.61, Wadham 0.633 / 0.482 / 0.469 -> 0.598 / 0.482 / 0.464, Merton II
+0.610 / 0.489 / 0.450 -> 0.651 / 0.489 / 0.521 (the 3D RANSAC labels hold real planes' relief, which the
+measured noise, 0.1-0.3 px, rejects); the fixed level stays the default.
 """
 
 from __future__ import annotations
@@ -81,8 +87,9 @@ class EvaluationOptions:
     skipped. min_plane_points: a plane needs this many verified points in a pair to be used.
     plane_threshold: 3D RANSAC distance in world units (None: :func:`default_plane_threshold`).
     samples: Zhang distance samples each way. seed: seeds the plane RANSAC and the Zhang sampling.
-    detect_sigma: planes="2d" only: the noise level of the detection and the verification, pixels,
-    or "estimate" (per pair, from its matches: :func:`fhgraph.front_end.robust_sigma`); None: sigma.
+    detect_sigma: the noise level of the label verification and (planes="2d") of the detection,
+    pixels, or "estimate" (per pair, from its matches: :func:`fhgraph.front_end.robust_sigma`); None:
+    sigma (see the module docstring for what "estimate" does to the 3D labels).
     """
 
     sigma: float = 0.5
@@ -144,13 +151,13 @@ def evaluate_pair(seq, i: int, j: int, labels_global, planes: str, opts: Evaluat
     """One pair's record (the JSON layout of :func:`evaluate_sequence`)."""
     x1, x2, rows = seq.pair(i, j)
     s_det = opts.sigma
+    if opts.detect_sigma == "estimate":
+        s_det = robust_sigma(x1, x2)
+    elif opts.detect_sigma is not None:
+        s_det = float(opts.detect_sigma)
     if planes == "3d":
         given = labels_global[rows].copy()
     else:
-        if opts.detect_sigma == "estimate":
-            s_det = robust_sigma(x1, x2)
-        elif opts.detect_sigma is not None:
-            s_det = float(opts.detect_sigma)
         given = detect_planes(x1, x2, sigma=s_det, rng=opts.seed)
     labels, _ = verify_labels(x1, x2, given, sigma=s_det, level=opts.level)
     for k in np.unique(labels[labels >= 0]):

@@ -158,5 +158,16 @@ def test_2d_detection_at_the_estimated_noise_level(capsys):
     for bad in (0.0, -1.0, "auto", True):
         with pytest.raises(ValueError, match="detect_sigma"):
             EvaluationOptions(detect_sigma=bad)
-    assert main(["corridor", "--detect-sigma", "estimate", "--no-progress"]) == 2
-    assert "--detect-sigma: only used with --planes 2d" in capsys.readouterr().err
+
+
+def test_3d_labels_verified_at_the_estimated_noise_level():
+    """--planes 3d --detect-sigma estimate: the same 3D labels, verified at each pair's measured noise:
+    a subset of the fixed 0.5 px verification's plane points."""
+    pairs = [(3, 4), (1, 4)]
+    a = evaluate_sequence(corridor(), pairs=pairs, progress=False,
+                          options=EvaluationOptions(samples=2000, detect_sigma="estimate"))
+    b = evaluate_sequence(corridor(), pairs=pairs, progress=False, options=EvaluationOptions(samples=2000))
+    for ra, rb in zip(a["pairs"], b["pairs"]):
+        assert 0.05 < ra["detect_sigma"] < 0.4 and rb["detect_sigma"] == 0.5
+        la, lb = np.array(ra["labels"]), np.array(rb["labels"])
+        assert np.all(lb[la >= 0] == la[la >= 0]) and (la >= 0).sum() < (lb >= 0).sum()
