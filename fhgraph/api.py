@@ -562,8 +562,9 @@ def _no_parallax(x1, x2, on, F, t_F, t_H, opts, min_points):
     """None when the matches off the homography of the matches ``on`` show parallax: at least
     ``min_points`` of them (what a plane needs) on the epipolar lines of one F = [e2]x H, and more than
     chance puts there (the a-contrario test of :func:`fhgraph.detection.parallax.parallax_log10_nfa` at
-    ``PARALLAX_NFA_SHARE`` of the detection's ``max_nfa``; the epipole of the robust F among the hypotheses). Otherwise the (N,)
-    matches within t_H of that homography: one homography, the other matches wrong."""
+    ``PARALLAX_NFA_SHARE`` of the detection's ``max_nfa``; the epipole of the robust F among the
+    hypotheses). Otherwise the (N,) matches within t_H of that homography: one homography, the other
+    matches wrong."""
     H = dlt_fit(x1[on], x2[on])
     near = sampson_H(H, x1, x2) < t_H
     nfa, par = parallax_log10_nfa(H, x1[~near], x2[~near], t_F, np.random.default_rng(0),

@@ -321,7 +321,7 @@ def covariance_transfer(result, plane, x, gauge_direction=None) -> np.ndarray:
     return _solution(result).covariance_transfer(plane, x, gauge_direction)
 
 
-def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray, np.ndarray]:
+def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Leave-one-out test statistics of the points an estimate was fitted to: for each point, its
     residual under the estimate refitted without it, standardized by that residual's covariance
     (first order, the estimate's own covariance); chi-square with ``dof`` degrees of freedom (1 for a

@@ -113,7 +113,8 @@ def test_a_rotation_with_few_matches_within_the_noise_bound_keeps_the_search_est
     # of the measured noise, too few to refine on; this raised the labelled path's ValueError
     rng = np.random.default_rng(5)
     for _ in range(359):  # the 359th scene of a random sweep (10-120 matches, 0-40 wrong)
-        n, sigma, nw = int(rng.integers(10, 120)), float(rng.choice([0.01, 0.2, 0.5, 1.0, 2.0])), int(rng.integers(0, 40))
+        n = int(rng.integers(10, 120))
+        sigma, nw = float(rng.choice([0.01, 0.2, 0.5, 1.0, 2.0])), int(rng.integers(0, 40))
         x1, x2, K, R = pure_rotation(rng, n, sigma)
         if nw:
             x1 = np.vstack([x1, rng.uniform(x1.min(0), x1.max(0), (nw, 2))])
