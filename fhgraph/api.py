@@ -134,10 +134,10 @@ NOISE_CAUCHY = 2.0
 NOISE_CAUCHY_TOLERANCE = 1e-2
 #: the planar test (_no_parallax) calls parallax significant below this share of the detection's max_nfa: a
 #: planar scene or a pure rotation called 3D gets an F fitted to wrong matches with no sign of it, a 3D
-#: scene called planar says so (Status.HOMOGRAPHY_ONLY). Measured with max_nfa = 1 (120 random pure
-#: rotations with 10-80 wrong matches; 600 random translating scenes, 1-3 planes, 8-30 points off them, up
-#: to 60 wrong): share 1, F given to 10 rotations; 0.1, to 1, and 9 more translating scenes (4 of them
-#: with F errors of 2.5-13 sigma) come back homography alone (15 already did)
+#: scene called planar says so (Status.HOMOGRAPHY_ONLY). Measured (benchmarks/results/planar_test.md: 120
+#: random pure rotations with 10-79 wrong matches; 600 random translating scenes, 1-3 planes, 8-29 points off
+#: them, up to 59 wrong): share 1, an F for 9 rotations; 0.1, for 1, and 9 more translating scenes (4 of
+#: them with F errors of 2.5-13 sigma) come back as the homography alone (15 already did)
 PARALLAX_NFA_SHARE = 0.1
 #: refits of the last refinement without the matches that fail the leave-one-out test (_drop_influential)
 DELETION_ROUNDS = 3
