@@ -173,9 +173,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
             "auto" (the default): 1.0 px with labels given; with labels=None measured from the matches,
             planes and outliers sought at max(sigma, 1 px), each plane re-assigned at its own tolerance
             sigma^2 + tau_k^2, F refined on the matches within the measured noise (AdelaideRMF-H, one
-            run: 5.31% misclassified against 5.27% at sigma 1 and 20.58% with "estimate"; median Sampson
-            distance of the hand inliers 0.257 px against 0.277, 0.230 and MAGSAC's 0.273;
-            ``benchmarks/results/raw.md``; 5 runs: 5.38%, ``adelaide.md``); or "estimate": the a posteriori sigma^2 = final_cost / dof
+            run: 5.31% misclassified against 5.27% at sigma 1 and 20.58% with "estimate",
+            ``benchmarks/results/raw.md``; 5 runs, ``adelaide.md``: 5.38%, and the median Sampson
+            distance of the hand inliers 0.249 px against 0.266 at sigma 1, 0.228 with "estimate"
+            and MAGSAC's 0.273); or "estimate": the a posteriori sigma^2 = final_cost / dof
             with dof = N_off + 2 sum_k N_k - (7 + 3n) (joint); for "separate" each model gets its own,
             cost / (N - 7) for F (on all points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then
             the joint or F value. With labels=None, "estimate" measures the noise level before any
