@@ -87,7 +87,7 @@ import numpy as np
 
 from . import _checks as chk
 from .errors import DegenerateError
-from .geometry import left_null_vector, sampson_F, sampson_H
+from .geometry import enforce_rank2, left_null_vector, sampson_F, sampson_H
 from .options import SolverOptions, as_options
 from .detection import (
     NO_PLANE,
@@ -402,9 +402,13 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                 labels[labels == k] = -1
         warm = None
         if method != "linear":  # from the current F and H (no 8-point F or DLT on all the matches again)
-            warm = {"F": F, "H": {int(k): H_prev[k] if k in H_prev else dlt_fit(x1[labels == k], x2[labels == k])
-                                  for k in np.unique(labels[use & (labels >= 0)])}}
+            warm = {"F": enforce_rank2(F),  # an F fitted to a few matches can be nearly rank 1
+                    "H": {int(k): H_prev[k] if k in H_prev else dlt_fit(x1[labels == k], x2[labels == k])
+                          for k in np.unique(labels[use & (labels >= 0)])}}
         try:
+            if not np.any(use & (labels >= 0)) and use.sum() < 8:  # the labelled path would refuse them
+                raise DegenerateError(f"only {int(use.sum())} matches are left on no plane and none on a plane "
+                                      "after re-assignment; F needs at least 8")
             r = estimate_labelled(x1[use], x2[use], labels[use], method=method, sigma=sigma,
                                   parameterization=parameterization, options=options, priors=priors, robust=robust,
                                   initial=warm, relief=relief, degeneracy_test=not tested, **calib)

@@ -204,7 +204,7 @@ def _check_relief(relief, method: str, ids: list):
     if out is not None and method != "joint":
         raise ValueError(f"relief: only the joint model has plane relief (method={method!r}); use relief=0.0 "
                          "or method='joint'")
-    return out
+    return out if ids else None  # no plane: nothing has relief (F alone)
 
 
 def _parse_initial(initial, ids):

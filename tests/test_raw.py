@@ -239,3 +239,34 @@ def test_a_wrong_match_that_pulls_F_onto_itself_fails_the_leave_one_out_test(cas
     monkeypatch.setattr(fhgraph.api, "DELETION_ROUNDS", 0)  # without the test: the wrong match stays, F follows it
     r0, nees0 = run()
     assert r0.inliers[far].any() and nees0 > 9.21
+
+
+@pytest.mark.parametrize("seed", [2, 4, 56])
+def test_eight_matches_among_sixty_wrong_with_K_give_a_result_or_a_degenerate_error(seed):
+    # 8 correct matches (no plane) among 59 wrong ones, with intrinsics: the re-assignment can leave fewer
+    # than 8 matches, and an F fitted to few matches can be nearly rank 1; both raised the labelled
+    # path's ValueError ("E needs at least 5 points", "initial['F']: expected a rank-2 ...")
+    sc = simulate(0, sigma=2.0, off_plane_points=8, rng=seed)
+    g = np.random.default_rng(seed)
+    x1 = np.vstack([sc.x1, g.uniform(sc.x1.min(0), sc.x1.max(0), (59, 2))])
+    x2 = np.vstack([sc.x2, g.uniform(sc.x2.min(0), sc.x2.max(0), (59, 2))])
+    K1, K2 = (cv2.decomposeProjectionMatrix(P)[0] for P in (sc.P1, sc.P2))
+    try:
+        r = fhgraph.estimate(x1, x2, None, K1=K1, K2=K2)
+    except fhgraph.DegenerateError:
+        return
+    assert np.all(np.isfinite(r.F)) and r.R is not None
+
+
+@pytest.mark.parametrize("calibrated", [False, True])
+def test_relief_without_planes_is_the_estimate_of_F_alone(calibrated):
+    # relief="estimate" or a number with every match on no plane: nothing has relief (it raised
+    # "need at least one array to concatenate")
+    sc = simulate(0, sigma=0.5, off_plane_points=30, rng=1)
+    kw = {"K1": cv2.decomposeProjectionMatrix(sc.P1)[0], "K2": cv2.decomposeProjectionMatrix(sc.P2)[0]} \
+        if calibrated else {}
+    labels = np.full(len(sc.x1), -1)
+    r0 = fhgraph.estimate(sc.x1, sc.x2, labels, **kw)
+    for relief in ("estimate", 2.0):
+        r = fhgraph.estimate(sc.x1, sc.x2, labels, relief=relief, **kw)
+        assert r.relief == {} and np.allclose(r.F, r0.F, atol=1e-12)
