@@ -1,12 +1,14 @@
 """Hypothesis fuzzing of the estimate, its covariance queries and the CLI readers (issue 14, "done when").
 
-Four targets, each run for its share of ``--seconds`` (default 150 s in all), with fresh random
+Five targets (item 2 holds two), each run for its share of ``--seconds`` (default 150 s in all), with fresh random
 examples on every pass (no example database; nothing written to the tree but the results file):
 
 1. ``estimate(x1, x2, labels)``: random simulated scenes (0-3 planes, noise 0-5 px, general or
    sideways motion), optionally corrupted (points moved by up to 1e3 px, duplicated, labels shuffled),
    with random method, parameterization, sigma (a number or "estimate"), robust loss and solver options;
-2. ``estimate(x1, x2, None)`` on small random scenes (labels detected);
+2. ``estimate(x1, x2, None)`` on small random scenes (labels detected), and on random scenes with up
+   to 60 wrong matches, with and without the cameras' intrinsics, ``planes`` and ``relief`` at random;
+   here only :class:`fhgraph.DegenerateError` is documented (the arguments are valid);
 3. the covariance queries (``covariance_F``, ``covariance_H``, ``covariance_e2`` both forms,
    ``covariance_transfer`` at random points) of the results of 1;
 4. ``fhgraph.cli.read_matches`` on random CSV text and random bytes (CSV and NPZ suffixes).
@@ -86,13 +88,13 @@ def _check_result(target, r, example):
     _note(target, f"status {r.status}")
 
 
-def _run(target, fn, example):
+def _run(target, fn, example, allowed=ALLOWED):
     counts[target] = counts.get(target, 0) + 1
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
             return fn()
-        except ALLOWED as exc:
+        except allowed as exc:
             _note(target, f"{type(exc).__name__}: {str(exc)[:60]}")
         except GrossOutlierWarning:  # documented: labelled matches far beyond the chi-square bound
             _note(target, "GrossOutlierWarning")
@@ -164,12 +166,39 @@ def fuzz_covariance(k, px, py, **a):
 @given(seed=st.integers(0, 10_000), n_planes=st.integers(0, 2), sigma=st.sampled_from([0.0, 0.5, 1.0]),
        n=st.integers(0, 40), sig=st.sampled_from([0.5, 1.0, "estimate"]))
 def fuzz_estimate_none(seed, n_planes, sigma, n, sig):
-    # (simulate(0, off_plane_points=0) fails inside numpy: a scene needs points; not fuzzed here)
+    # (simulate(0, off_plane_points=0) is a ValueError of simulate: a scene needs points; not fuzzed here)
     sc = simulate(n_planes, sigma=sigma, points_per_plane=20, off_plane_points=n + (8 if n_planes == 0 else 0), rng=seed)
     a = dict(seed=seed, n_planes=n_planes, sigma=sigma, off=n, sig=sig)
-    r = _run("estimate(None)", lambda: fhgraph.estimate(sc.x1, sc.x2, None, sigma=sig), a)
+    r = _run("estimate(None)", lambda: fhgraph.estimate(sc.x1, sc.x2, None, sigma=sig), a,
+             allowed=(fhgraph.DegenerateError,))  # valid arguments: any other ValueError is a finding
     if r is not None:
         _check_result("estimate(None)", r, a)
+
+
+@settings(**SETTINGS)
+@given(seed=st.integers(0, 10_000), n_planes=st.integers(0, 3), sigma=st.sampled_from([0.01, 0.5, 1.0, 2.0]),
+       per=st.integers(4, 40), off=st.integers(0, 30), wrong=st.integers(0, 60),
+       motion=st.sampled_from(["general", "sideways"]), planes=st.booleans(),
+       relief=st.sampled_from([0.0, "estimate"]), calibrated=st.booleans())
+def fuzz_estimate_none_wrong(seed, n_planes, sigma, per, off, wrong, motion, planes, relief, calibrated):
+    # raw matches with wrong ones, with and without intrinsics (the cameras' own K)
+    import cv2
+
+    off = max(off, 8) if n_planes == 0 else off
+    sc = simulate(n_planes, sigma=sigma, points_per_plane=per, off_plane_points=off, motion=motion, rng=seed)
+    g = np.random.default_rng(seed)
+    x1 = np.vstack([sc.x1, g.uniform(sc.x1.min(0), sc.x1.max(0), (wrong, 2))])
+    x2 = np.vstack([sc.x2, g.uniform(sc.x2.min(0), sc.x2.max(0), (wrong, 2))])
+    kw = dict(planes=planes, relief=relief)
+    if calibrated:
+        kw.update(K1=cv2.decomposeProjectionMatrix(sc.P1)[0], K2=cv2.decomposeProjectionMatrix(sc.P2)[0])
+    a = dict(seed=seed, n_planes=n_planes, sigma=sigma, per=per, off=off, wrong=wrong, motion=motion, **kw)
+    a.pop("K1", None), a.pop("K2", None)
+    a["calibrated"] = calibrated
+    r = _run("estimate(None), wrong matches", lambda: fhgraph.estimate(x1, x2, None, **kw), a,
+             allowed=(fhgraph.DegenerateError,))
+    if r is not None:
+        _check_result("estimate(None), wrong matches", r, a)
 
 
 csv_lines = st.lists(st.one_of(
@@ -214,7 +243,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=150.0, help="total time budget (default 150 s)")
     args = ap.parse_args(argv)
-    shares = [(fuzz_estimate, 0.4), (fuzz_covariance, 0.25), (fuzz_estimate_none, 0.15), (fuzz_readers, 0.2)]
+    shares = [(fuzz_estimate, 0.3), (fuzz_covariance, 0.2), (fuzz_estimate_none, 0.1), (fuzz_estimate_none_wrong, 0.25),
+              (fuzz_readers, 0.15)]
     spent = {}
     t_all = time.perf_counter()
     for fn, share in shares:
@@ -229,7 +259,8 @@ def main(argv=None) -> int:
              "script's docstring for the strategies and what counts as a failure.", "",
              "| target | seconds | examples | failures |", "|:---|---:|---:|---:|"]
     names = {"fuzz_estimate": ["estimate"], "fuzz_covariance": ["covariance (estimate)", "covariance"],
-             "fuzz_estimate_none": ["estimate(None)"], "fuzz_readers": ["readers"]}
+             "fuzz_estimate_none": ["estimate(None)"], "fuzz_estimate_none_wrong": ["estimate(None), wrong matches"],
+             "fuzz_readers": ["readers"]}
     for fn, _ in shares:
         for t in names[fn.__name__]:
             lines.append(f"| {t} | {spent[fn.__name__]:.0f} | {counts.get(t, 0)} | {len(failures.get(t, []))} |")

@@ -146,3 +146,21 @@ def test_a_loss_that_keeps_few_points_says_so():
     wide = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=5.0, robust=fhgraph.RobustLoss("tukey", 15.0))
     assert wide.status is fhgraph.Status.CONVERGED
 
+
+
+def test_a_degenerate_homography_at_a_match_gives_no_floating_point_warning():
+    # found by benchmarks/fuzz_estimate.py: all 24 matches moved by up to 1e3 px, Tukey at 0.5 px, the full
+    # form: LM linearizes where J J^T of a moved match is singular (its weight is 0); that raised
+    # "divide by zero" from the Sampson Jacobian, the residuals already were silent there
+    import warnings
+
+    sc = simulate(1, sigma=1.0, points_per_plane=12, off_plane_points=12, motion="general", rng=1600)
+    rng = np.random.default_rng(1600)
+    x2 = sc.x2.copy()
+    idx = rng.choice(len(sc.x1), 24, replace=False)
+    x2[idx] += rng.uniform(-1e3, 1e3, (len(idx), 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        r = fhgraph.estimate(sc.x1, x2, sc.labels, sigma=3.0, parameterization="full",
+                             robust=fhgraph.RobustLoss("tukey", 0.5))
+    assert np.all(np.isfinite(r.F)) and np.all(np.isfinite(r.residuals))

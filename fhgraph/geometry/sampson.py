@@ -252,6 +252,8 @@ class HomographyTerm(_LinearMaps):
         return r
 
     def linearize(self, H: np.ndarray):
+        """(r (2, N), J (2, 9, N)) as :meth:`residuals` and d r / d vec(H); inf or NaN where J J^T is
+        singular at a match (as there), without a floating-point warning."""
         e1, a, ba, d, w, lin = self._parts(H)
         N = len(e1)
         Da, Db, Dc = self._jac_direct(H, lin)  # d a / 2, d b, d c / 2
@@ -259,23 +261,24 @@ class HomographyTerm(_LinearMaps):
         # r1 = e1 / sqrt(a), r2 = w / sqrt(d) with w = e2 - (b/a) e1, d = c - b^2/a. Differentiating,
         #   d r1 = (de1 - (e1/a) da/2) / sqrt(a) = K1 / sqrt(a)
         #   d r2 = (de2 - (b/a) K1 - t (db - (b/a) da/2) + m dc/2) / sqrt(d),  m = -w/d, t = e1/a + m b/a
-        isa = 1.0 / np.sqrt(a)
-        g = 1.0 / np.sqrt(d)
-        e1a = e1 / a
-        r = np.empty((2, N))
-        np.multiply(e1, isa, out=r[0])
-        np.multiply(w, g, out=r[1])
-        m = -w / d
-        t = e1a + m * ba
-        J = np.empty((2, 9, N))
-        K1 = De1 - e1a * Da
-        np.multiply(K1, isa, out=J[0])
-        K2 = Db - ba * Da
-        K2 *= t
-        K2 += ba * K1
-        np.subtract(De2, K2, out=J[1])
-        J[1] += m * Dc
-        J[1] *= g
+        with np.errstate(divide="ignore", invalid="ignore"):
+            isa = 1.0 / np.sqrt(a)
+            g = 1.0 / np.sqrt(d)
+            e1a = e1 / a
+            r = np.empty((2, N))
+            np.multiply(e1, isa, out=r[0])
+            np.multiply(w, g, out=r[1])
+            m = -w / d
+            t = e1a + m * ba
+            J = np.empty((2, 9, N))
+            K1 = De1 - e1a * Da
+            np.multiply(K1, isa, out=J[0])
+            K2 = Db - ba * Da
+            K2 *= t
+            K2 += ba * K1
+            np.subtract(De2, K2, out=J[1])
+            J[1] += m * Dc
+            J[1] *= g
         return r, J
 
 
