@@ -350,7 +350,9 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                                         sigma=sigma, parameterization=parameterization, options=options,
                                         priors=priors, robust=robust, relief=0.0, calib=calib)
             inl[np.flatnonzero(inl)[~kept]] = False
-        return _full_result(r, x1, x2, np.where(inl, -1, OUTLIER), inl)
+        labels = np.where(inl, -1, OUTLIER)
+        # with K, the calibrated estimate can find a pure rotation (no F)
+        return _rotation_auto(r, x1, x2, labels, inl, calib) if r.F is None else _full_result(r, x1, x2, labels, inl)
     # the plane search sees at most opts.max_matches matches (a stratified subsample); the
     # re-assignment below labels all of them
     sub = np.zeros(n, bool)

@@ -45,6 +45,12 @@ __all__ = ["Solution", "parameter_covariance", "covariance_F", "covariance_H", "
            "covariance_transfer", "marginals", "deletion_statistics"]
 
 
+def _singular(exc: RuntimeError) -> DegenerateError:
+    return DegenerateError(f"covariance: the estimate's information matrix is singular, so it has no covariance "
+                           f"(some parameter is not determined by the data: too few points with non-zero weight "
+                           f"on a plane or off all planes?); GTSAM said: {exc}")
+
+
 def _normalized_jacobian(M: np.ndarray, dM: np.ndarray) -> np.ndarray:
     """Jacobian of normalize_matrix(M) (unit norm, sign fixed) given d vec(M)."""
     m = M.ravel()
@@ -90,9 +96,7 @@ class Solution:
         try:
             m = gtsam.Marginals(problem.graph(gauge_direction), problem.values(self.params))
         except RuntimeError as exc:
-            raise DegenerateError(f"covariance: the estimate's information matrix is singular, so it has no "
-                                  f"covariance (some parameter is not determined by the data: too few points "
-                                  f"with non-zero weight on a plane or off all planes?); GTSAM said: {exc}") from None
+            raise _singular(exc) from None
         finally:
             problem.data.release()
         if gauge_direction is None:
@@ -103,7 +107,10 @@ class Solution:
         """Joint covariance of all variables' tangent coordinates (documented order), normalized units."""
         m, _ = self.marginals(gauge_direction)
         var = self.variables()
-        jm = m.jointMarginalCovariance(gtsam.KeyVector([k for _, k, _ in var]))
+        try:  # GTSAM can find the system indeterminate only here (nearly singular, seen under Tukey)
+            jm = m.jointMarginalCovariance(gtsam.KeyVector([k for _, k, _ in var]))
+        except RuntimeError as exc:
+            raise _singular(exc) from None
         P = np.block([[jm.at(a, b) for _, b, _ in var] for _, a, _ in var])
         if self.unmodelled and self.linked is None:
             P = P + P @ self._unmodelled_information() @ P

@@ -270,3 +270,16 @@ def test_relief_without_planes_is_the_estimate_of_F_alone(calibrated):
     for relief in ("estimate", 2.0):
         r = fhgraph.estimate(sc.x1, sc.x2, labels, relief=relief, **kw)
         assert r.relief == {} and np.allclose(r.F, r0.F, atol=1e-12)
+
+
+def test_planes_false_with_K_can_end_in_a_rotation_without_crashing():
+    # planes=False with intrinsics: the calibrated F-only estimate can choose the rotation model (no F);
+    # building the full-length result then called the Sampson error of F = None (AttributeError)
+    sc = simulate(2, sigma=2.0, points_per_plane=37, off_plane_points=27, motion="sideways", rng=1139)
+    g = np.random.default_rng(1139)
+    x1 = np.vstack([sc.x1, g.uniform(sc.x1.min(0), sc.x1.max(0), (38, 2))])
+    x2 = np.vstack([sc.x2, g.uniform(sc.x2.min(0), sc.x2.max(0), (38, 2))])
+    K1, K2 = (cv2.decomposeProjectionMatrix(P)[0] for P in (sc.P1, sc.P2))
+    r = fhgraph.estimate(x1, x2, None, planes=False, K1=K1, K2=K2)
+    assert len(r.labels) == len(x1) and np.all(np.isfinite(r.residuals)) and r.R is not None
+    assert r.F is not None or r.status == fhgraph.Status.ROTATION_ONLY

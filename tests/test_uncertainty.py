@@ -224,3 +224,17 @@ def test_deletion_statistics_name_bad_arguments():
         uncertainty.deletion_statistics(r, sc.x1, sc.x2, np.where(sc.labels == 0, 0, -2))
     with pytest.raises(ValueError, match="x1"):
         uncertainty.deletion_statistics(r, np.full_like(sc.x1, np.nan), sc.x2, sc.labels)
+
+
+def test_a_system_gtsam_finds_indeterminate_in_the_joint_marginal_is_a_degenerate_error():
+    # found by benchmarks/fuzz_estimate.py: 13 of 28 matches moved by up to 1e3 px, Tukey at 4 px: gtsam.Marginals
+    # is built, then jointMarginalCovariance raised its RuntimeError ("Indeterminate linear system")
+    sc = simulate(2, sigma=0.5, points_per_plane=12, off_plane_points=4, motion="sideways", rng=5443)
+    rng = np.random.default_rng(5443)
+    x2 = sc.x2.copy()
+    idx = rng.choice(len(sc.x1), 13, replace=False)
+    x2[idx] += rng.uniform(-1e3, 1e3, (13, 2))
+    r = fhgraph.estimate(sc.x1, x2, sc.labels, sigma=3.0, robust=fhgraph.RobustLoss("tukey", 4.0),
+                         options={"relative_tolerance": 1e-3})
+    with pytest.raises(fhgraph.DegenerateError, match="information matrix is singular"):
+        r.covariance_F()
