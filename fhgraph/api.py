@@ -71,8 +71,8 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    Measured side by side: the epipole's NEES at 1 px noise with 50 wrong matches among 290 (the
    scene of ``benchmarks/bench_raw_covariance.py``, 40 draws), mean 13.5 -> 10.0, share above the
    chi2_2 99% bound 0.28 -> 0.23; AdelaideRMF-H (2 runs), the median Sampson distance of the
-   hand-labelled inliers 0.2556 -> 0.2470 px with the same misclassification (5.34%), at 2% more time
-   (refitting whenever a match fails: 0.2461 px at 9%).
+   hand-labelled inliers 0.2556 -> 0.2470 px with the same misclassification (5.34%), at 4-7% more
+   time (min of 3 runs; refitting whenever a match fails: 0.2461 px).
 
 The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """
@@ -342,11 +342,12 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                                    t_H=t_H, plane=False)
         if robust is None and method != "linear":  # a wrong match near its epipolar line pulls least squares
             robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma)
-        r = estimate_labelled(x1[inl], x2[inl], np.full(int(inl.sum()), -1), method=method, sigma=sigma,
+        off = np.full(int(inl.sum()), -1)
+        r = estimate_labelled(x1[inl], x2[inl], off, method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
                               initial=None if method == "linear" else {"F": F_sel}, **calib)
         if method != "linear" and r.F is not None:
-            r, kept = _drop_influential(r, x1[inl], x2[inl], np.full(int(inl.sum()), -1), level, method=method,
+            r, kept = _drop_influential(r, x1[inl], x2[inl], off, level, method=method,
                                         sigma=sigma, parameterization=parameterization, options=options,
                                         priors=priors, robust=robust, relief=0.0, calib=calib)
             inl[np.flatnonzero(inl)[~kept]] = False
