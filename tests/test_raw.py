@@ -167,13 +167,28 @@ def test_auto_F_is_not_pulled_by_planes_with_relief_above_the_noise():
     assert fhgraph.estimate(x1, x2, None, sigma=0.2, rng=0).robust_cost == 0  # a given sigma: no last step
 
 
-def test_stratified_subsample_spreads_over_the_image():
+def test_stratified_subsample_keeps_the_share_of_each_region():
     gen = np.random.default_rng(0)
     x = np.r_[gen.uniform(0, 10, (9000, 2)), gen.uniform(90, 100, (1000, 2))]
     idx = stratified_subsample(x, 500, gen)
     assert len(np.unique(idx)) == 500 and np.all(np.diff(idx) > 0)
-    assert 200 <= np.sum(x[idx, 0] > 50) <= 300  # the sparse corner keeps its share of the area
+    assert 45 <= np.sum(x[idx, 0] > 50) <= 55  # the sparse corner keeps its share of the points (10%)
+    # spread: every cell of the dense corner (about 11 points per sampled point) gives some
+    cells = np.unique((x[idx][x[idx, 0] < 50] // (10 / 8)).astype(int), axis=0)
+    assert len(cells) == 64
     np.testing.assert_array_equal(stratified_subsample(x[:100], 500, gen), np.arange(100))
+    again = stratified_subsample(x, 500, np.random.default_rng(5))
+    np.testing.assert_array_equal(again, stratified_subsample(x, 500, np.random.default_rng(5)))
+
+
+def test_plane_search_subsample_keeps_the_mix_of_matches():
+    """Matches on no plane spread over the whole image, the planes' matches are denser: a subsample
+    by area (the same number per cell) gave the points on no plane 75% of it for 25% of the matches,
+    and the plane search split planes and made up new ones from them."""
+    sc = simulate(3, points_per_plane=3000, off_plane_points=3000, rng=0)
+    idx = stratified_subsample(sc.x1, 2500, np.random.default_rng(0))
+    share = np.bincount(sc.labels[idx] + 1, minlength=4) / len(idx)
+    np.testing.assert_allclose(share, 0.25, atol=0.02)
 
 
 def test_opencv_sees_at_most_F_max_matches(monkeypatch):

@@ -8,12 +8,17 @@ __all__ = ["stratified_subsample"]
 
 
 def stratified_subsample(x: np.ndarray, m: int, gen: np.random.Generator, cells: int = 32) -> np.ndarray:
-    """Sorted indices of m of the n points x (n, 2) (all of them when n <= m), spread over the image.
+    """Sorted indices of m of the n points x (n, 2) (all of them when n <= m), spread over the image
+    in proportion to the points (stratified sampling with proportional allocation).
 
-    The bounding box of x is cut into ``cells`` x ``cells`` cells; the points are ranked at random
-    within their cell and taken by rank (every occupied cell gives its first point, then its second,
-    ...; ties between cells at random), so that dense regions do not crowd out sparse ones and every
-    plane keeps points in proportion to the area it covers rather than to its density.
+    The bounding box of x is cut into ``cells`` x ``cells`` cells; each cell gives about m n_c / n of
+    its n_c points (systematic sampling: the point of random rank r in a cell has the key
+    (r + U_c) / n_c, U_c uniform per cell, and the m smallest keys are taken). So the subsample keeps
+    the matches' mix: a region holding 10% of the matches gives 10% of the subsample, as a uniform
+    draw would, but no region is left out or crowded in by chance. (Allocating by area instead,
+    the same number per occupied cell, lets matches spread thinly over the whole image - wrong
+    matches, points on no plane - crowd out the dense planes: 25% of 50,000 simulated matches on no
+    plane became 75% of the subsample, and the plane search then split and invented planes.)
     """
     n = len(x)
     if n <= m:
@@ -22,10 +27,16 @@ def stratified_subsample(x: np.ndarray, m: int, gen: np.random.Generator, cells:
     span = np.where(hi > lo, hi - lo, 1.0)
     c = np.minimum((cells * (x - lo) / span).astype(np.int64), cells - 1)
     cell = c[:, 0] * cells + c[:, 1]
-    key = gen.random(n)
-    order = np.lexsort((key, cell))  # by cell, then at random within it
+    order = np.lexsort((gen.random(n), cell))  # by cell, then at random within it
     first = np.r_[0, np.flatnonzero(np.diff(cell[order])) + 1]
-    rank = np.empty(n, dtype=np.int64)
-    rank[order] = np.arange(n) - np.repeat(first, np.diff(np.r_[first, n]))
-    pick = np.lexsort((gen.random(n), rank))[:m]
+    count = np.diff(np.r_[first, n])
+    rank = np.empty(n, dtype=np.float64)
+    rank[order] = np.arange(n) - np.repeat(first, count)
+    cells_of = cell[order][first]  # the occupied cells, in order
+    offset = np.zeros(cells * cells)
+    size = np.ones(cells * cells)
+    offset[cells_of] = gen.random(len(cells_of))
+    size[cells_of] = count
+    key = (rank + offset[cell]) / size[cell]
+    pick = np.argpartition(key, m - 1)[:m]
     return np.sort(pick)
