@@ -325,10 +325,10 @@ class ViewGraph:
         if link is not None:
             import warnings
 
-            warnings.warn("ViewGraph.optimize(link=...) is deprecated: pass links=() for independent pairs",
-                          DeprecationWarning, stacklevel=2)
             if not isinstance(link, (bool, np.bool_)):
                 raise TypeError(f"link: expected True or False, got {type(link).__name__}")
+            warnings.warn("ViewGraph.optimize(link=...) is deprecated: pass links=() for independent pairs",
+                          DeprecationWarning, stacklevel=2)
             if not link:
                 links = ()
         if isinstance(links, str):  # one link type

@@ -19,7 +19,8 @@ def contaminated():
 @pytest.mark.parametrize("kind,scale", [("huber", 2.0), ("cauchy", 2.0), ("tukey", 4.0)])
 def test_robust_losses_resist_gross_errors(contaminated, kind, scale):
     sc, x2 = contaminated
-    plain = fhgraph.estimate(sc.x1, x2, sc.labels)
+    with pytest.warns(fhgraph.GrossOutlierWarning, match="8 of 120 labelled matches"):  # 8 of the 12 moved
+        plain = fhgraph.estimate(sc.x1, x2, sc.labels)
     r = fhgraph.estimate(sc.x1, x2, sc.labels, robust=fhgraph.RobustLoss(kind, scale))
     assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 0.7 * epipolar_error(plain.F, sc.x1_true, sc.x2_true)
     he = lambda res: np.mean([transfer_error(res.H[k], sc.x1_true[sc.labels == k], sc.x2_true[sc.labels == k])
@@ -58,7 +59,8 @@ def test_irls_fixed_point_is_stationary_for_the_robust_cost(contaminated):
 
     c0 = cost_params(p)
     assert c0 == pytest.approx(r.robust_cost, rel=1e-9)
-    plain = fhgraph.estimate(sc.x1, x2, sc.labels)._state.params  # where IRLS started (same frames)
+    with pytest.warns(fhgraph.GrossOutlierWarning):
+        plain = fhgraph.estimate(sc.x1, x2, sc.labels)._state.params  # where IRLS started (same frames)
 
     def slope(q, d, h=1e-6):
         a_ = {"e": q["e"], "R": q["R"] + h * d[:6], "v": [v + h * d[6 + 3 * k: 9 + 3 * k] for k, v in enumerate(q["v"])]}
