@@ -163,7 +163,8 @@ def _read_npz(path: Path, label_column):
     if not head.startswith(_ZIP_MAGIC):
         raise CLIError(f"{path}: not an NPZ archive (expected a zip file written by numpy.savez)")
     try:
-        with np.load(path, allow_pickle=False) as z:
+        # our own file object: numpy leaves the file it opened unclosed when the archive is damaged
+        with path.open("rb") as fid, np.load(fid, allow_pickle=False) as z:
             for name in ("x1", "x2"):
                 if name not in z:
                     raise CLIError(f"{path}: array {name!r} is missing (found {sorted(z.files)})")

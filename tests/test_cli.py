@@ -402,3 +402,21 @@ def test_estimate_takes_relief(tmp_path, capsys):
     assert {int(k): v for k, v in doc["relief"].items()} == pytest.approx(want) and any(v > 0 for v in want.values())
     fails(capsys, ["estimate", str(path), "--labels", "plane", "--relief", "-1"],
           "argument --relief: expected a number of pixels >= 0 or 'estimate'")
+
+
+def test_damaged_npz_is_a_cli_error_and_leaves_no_file_open(tmp_path):
+    """numpy's np.load(path) left its file open when the zip archive was damaged (a ResourceWarning per file,
+    found by benchmarks/fuzz_estimate.py)."""
+    import gc
+    import warnings
+
+    p = tmp_path / "m.npz"
+    rng = np.random.default_rng(0)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        for _ in range(5):
+            p.write_bytes(b"PK\x03\x04" + rng.bytes(int(rng.integers(10, 300))))
+            with pytest.raises(CLIError, match="cannot read the NPZ archive"):
+                read_matches(p)
+            gc.collect()
+    assert not [w for w in seen if issubclass(w.category, ResourceWarning)]
