@@ -216,7 +216,8 @@ def test_fifty_thousand_matches_do_not_take_the_process_down():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     planes, err = out.stdout.split()
-    assert 3 <= int(planes) <= 5 and float(err) < 0.2
+    # the subsample keeps the matches' mix (by area, the points on no plane crowded it: F error 0.043 px)
+    assert int(planes) == 3 and float(err) < 0.03
 
 
 def _leverage_draw(draw=37):
