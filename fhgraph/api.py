@@ -563,7 +563,8 @@ def _dominant_homography(x1, x2, inl, t_H):
     on = inl & (sampson_H(H, x1, x2) < t_H)
     if on.sum() < 8:
         return None
-    return sampson_H(dlt_fit(x1[on], x2[on]), x1, x2) < t_H
+    on = sampson_H(dlt_fit(x1[on], x2[on]), x1, x2) < t_H
+    return on if on.sum() >= 8 else None  # the refit can keep fewer (5 of 8 wrong matches seen)
 
 
 def _no_parallax(x1, x2, on, F, t_F, t_H, opts, min_points):
@@ -591,6 +592,9 @@ def _one_homography(x1, x2, on, *, method, sigma, parameterization, options, pri
     outliers (-2) either way."""
     H = dlt_fit(x1[on], x2[on])
     on = sampson_H(H, x1, x2) < t_H
+    if on.sum() < 4:
+        raise DegenerateError(f"the matches that seemed to fit one homography do not determine one (its refit "
+                              f"explains {int(on.sum())} of them), and F is not determined either")
     n_off = int(len(x1) - on.sum())
     if calib.get("K1") is None:
         if priors or robust is not None:

@@ -299,3 +299,18 @@ def test_planes_false_with_K_can_end_in_a_rotation_without_crashing():
     r = fhgraph.estimate(x1, x2, None, planes=False, K1=K1, K2=K2)
     assert len(r.labels) == len(x1) and np.all(np.isfinite(r.residuals)) and r.R is not None
     assert r.F is not None or r.status == fhgraph.Status.ROTATION_ONLY
+
+
+def test_a_dominant_homography_that_its_refit_shrinks_is_not_one():
+    # planes=False among many wrong matches: the dominant homography had 8 matches under OpenCV's H but
+    # only 5 under its DLT refit, and the refit of those kept 3 (ValueError "a homography needs at least 4
+    # point matches", found by benchmarks/fuzz_estimate.py); now the search needs 8 after the refit
+    sc = simulate(0, sigma=0.5, points_per_plane=5, off_plane_points=8, motion="sideways", rng=5)
+    g = np.random.default_rng(5)
+    x1 = np.vstack([sc.x1, g.uniform(sc.x1.min(0), sc.x1.max(0), (49, 2))])
+    x2 = np.vstack([sc.x2, g.uniform(sc.x2.min(0), sc.x2.max(0), (49, 2))])
+    try:
+        r = fhgraph.estimate(x1, x2, None, planes=False, relief="estimate")
+    except fhgraph.DegenerateError:
+        return
+    assert len(r.labels) == len(x1) and np.all(np.isfinite(r.residuals)) and np.all(np.isfinite(r.F))
