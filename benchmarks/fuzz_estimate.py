@@ -14,8 +14,9 @@ examples on every pass (no example database; nothing written to the tree but the
 4. ``fhgraph.cli.read_matches`` on random CSV text and random bytes (CSV and NPZ suffixes).
 
 A failure is any exception other than the documented ones (ValueError, DegenerateError included,
-and TypeError from ``estimate``; CLIError from the readers), a warning (a file the readers leave open, ResourceWarning, included; but the documented
-GrossOutlierWarning of labelled matches far beyond the chi-square bound), a result with non-finite
+and TypeError from ``estimate``; CLIError from the readers), a warning (a file the readers leave
+open, ResourceWarning, included; but the documented GrossOutlierWarning of labelled matches far
+beyond the chi-square bound), a result with non-finite
 F, H or residuals, a status outside :class:`fhgraph.Status`, or a covariance that is not finite,
 symmetric and positive semi-definite. The script writes ``benchmarks/results/fuzz.md``: what ran,
 how many examples per target, and the failures with a reproducing example.
@@ -226,7 +227,7 @@ def fuzz_readers(kind, lines, blob, n, label):
         counts["readers"] = counts.get("readers", 0) + 1
         with warnings.catch_warnings(record=True) as seen:
             warnings.simplefilter("error")
-            warnings.simplefilter("always", ResourceWarning)  # recorded: a file left open shows at collection
+            warnings.simplefilter("always", ResourceWarning)  # recorded, not raised: it comes when a file is freed
             try:
                 x1, x2, labels = read_matches(path, label)
                 _note("readers", "returned")
@@ -238,7 +239,7 @@ def fuzz_readers(kind, lines, blob, n, label):
                 _fail("readers", f"warning {type(w).__name__}: {w}", (kind, lines, blob))
             except Exception as exc:  # noqa: BLE001
                 _fail("readers", f"{type(exc).__name__}: {exc}", (kind, lines, blob))
-            for w in seen:  # (CPython frees the file when the exception is dropped: no collection needed)
+            for w in seen:  # CPython frees an unclosed file when the exception is dropped, within this block
                 if issubclass(w.category, ResourceWarning):
                     _fail("readers", f"warning ResourceWarning: {w.message}", (kind, lines, blob))
 

@@ -564,7 +564,7 @@ def _dominant_homography(x1, x2, inl, t_H):
     if on.sum() < 8:
         return None
     on = sampson_H(dlt_fit(x1[on], x2[on]), x1, x2) < t_H
-    return on if on.sum() >= 8 else None  # the refit can keep fewer (5 of 8 wrong matches seen)
+    return on if on.sum() >= 8 else None  # the refit can keep fewer (seen: 8 under OpenCV's H, 5 under the DLT)
 
 
 def _no_parallax(x1, x2, on, F, t_F, t_H, opts, min_points):
