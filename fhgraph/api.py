@@ -478,12 +478,13 @@ def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng
     the result of step 5.
     """
     t_F = inlier_thresholds(sigma, level)[0]
+    dropped = np.zeros(len(x1), bool)  # the matches the leave-one-out test drops (none unless it runs)
     tight = use & (sampson_F(F_noise, x1, x2) < t_F)
     for k in np.unique(labels[use & (labels >= 0)]):  # a plane with too few of them keeps all its matches
         if np.sum(tight & (labels == k)) < AUTO_MIN_POINTS:
             tight |= use & (labels == k)
     if tight.sum() < 8:  # too few within the noise's bound to refine F on (the search's matches stand)
-        return best, np.zeros(len(x1), bool)
+        return best, dropped
     est = plane_cores(F_noise, x1[tight], x2[tight], labels[tight], sigma=sigma, level=level, options=opts, rng=rng)
     if robust is None and method != "linear":  # as for planes=False; IRLS until no weight moves by 0.01
         robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma, tolerance=NOISE_CAUCHY_TOLERANCE)
@@ -493,15 +494,14 @@ def _refine_at_noise(best, F_noise, x1, x2, labels, use, sigma, level, opts, rng
                               initial=None if method == "linear" else {"F": F_noise}, relief=relief,
                               degeneracy_test=False, **calib)
     except DegenerateError:
-        return best, np.zeros(len(x1), bool)
+        return best, dropped
     if r.F is None:
-        return best, np.zeros(len(x1), bool)
+        return best, dropped
     if method == "linear":
-        return r, np.zeros(len(x1), bool)
+        return r, dropped
     r, kept = _drop_influential(r, x1[tight], x2[tight], est, level, method=method, sigma=sigma,
                                 parameterization=parameterization, options=options, priors=priors, robust=robust,
                                 relief=relief, calib=calib)
-    dropped = np.zeros(len(x1), bool)
     dropped[np.flatnonzero(tight)[~kept]] = True
     return r, dropped
 
