@@ -44,10 +44,12 @@ from rendering import SIZE, camera, render_planes, rotation  # noqa: E402
 OUT = REPO / "benchmarks" / "results"
 
 
-def room(rng):
+def room(rng, size: int = SIZE):
     """Two walls and the floor of a room corner, and the two cameras (see the module docstring): the
-    walls from 6 units above the camera to 2.5 below it, the floor 2.5 below."""
-    K = np.array([[500.0, 0, SIZE / 2], [0, 500.0, SIZE / 2], [0, 0, 1]])
+    walls from 6 units above the camera to 2.5 below it, the floor 2.5 below. ``size``: the images'
+    side in pixels (the focal length scales with it: the same view at a higher resolution)."""
+    f = 500.0 * size / SIZE
+    K = np.array([[f, 0, size / 2], [0, f, size / 2], [0, 0, 1]])
     d = rng.standard_normal(3)
     baseline = d / np.linalg.norm(d) * rng.uniform(0.3, 1.0)
     P1 = camera(K, np.eye(3), np.zeros(3))
@@ -55,7 +57,8 @@ def room(rng):
     fold = np.array([0.0, -6.0, 8.0])
     left, right, up = np.array([-1.0, 0.0, -0.7]) * 9.0, np.array([1.0, 0.0, -0.7]) * 9.0, np.array([0.0, 8.5, 0.0])
     floor = fold + up
-    return render_planes(rng, [(fold, left, up), (fold, right, up), (floor, 0.5 * left, 0.5 * right)], P1, P2)
+    return render_planes(rng, [(fold, left, up), (fold, right, up), (floor, 0.5 * left, 0.5 * right)], P1, P2,
+                         size)
 
 
 def one(seed: int) -> dict:

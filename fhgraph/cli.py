@@ -383,13 +383,15 @@ def _images(args) -> int:
             raise CLIError("--plot: needs matplotlib (pip install 'fhgraph[plot]')") from None
     try:
         m = fhgraph.match(args.image1, args.image2, detector=args.detector, ratio=args.ratio,
-                          max_features=args.max_features)
+                          max_features=args.max_features, max_size=args.max_size)
     except FileNotFoundError as exc:
         raise CLIError(str(exc)) from None
-    print(f"{args.detector.upper()} matches (ratio < {args.ratio:g}, mutual nearest neighbours): {len(m.x1)}")
+    shrunk = f"; features on photos shrunk to at most {args.max_size} px" if args.max_size else ""
+    print(f"{args.detector.upper()} matches (ratio < {args.ratio:g}, mutual nearest neighbours{shrunk}): {len(m.x1)}")
     if len(m.x1) < 8:
         raise CLIError(f"only {len(m.x1)} matches between {args.image1} and {args.image2}; F needs at least 8 "
-                       "(are the photos of the same scene? try --ratio 0.9 or --detector sift)")
+                       "(are the photos of the same scene? try --ratio 0.9"
+                       f"{' or --detector sift' if args.detector != 'sift' else ''})")
     K1 = _read_K(args.K, "--K") if args.K else None
     K2 = _read_K(args.K2, "--K2") if args.K2 else K1
     if args.K2 and not args.K:
@@ -407,7 +409,8 @@ def _images(args) -> int:
     if args.json:
         doc = _result_doc(r)
         doc["matches"] = {"x1": m.x1.tolist(), "x2": m.x2.tolist(), "ratio": m.ratio.tolist(),
-                          "images": [str(args.image1), str(args.image2)], "detector": args.detector}
+                          "images": [str(args.image1), str(args.image2)], "detector": args.detector,
+                          "max_size": args.max_size}
         _write_json(doc, args.json)
     if args.plot:
         from .plotting import save_matches_picture
@@ -498,6 +501,9 @@ def build_parser() -> argparse.ArgumentParser:
     im.add_argument("--ratio", type=_ratio_arg, default=0.8, help="Lowe's ratio test bound, in (0, 1] (default 0.8)")
     im.add_argument("--max-features", type=_int_at_least(2, "an integer >= 2"), default=8000,
                     help="features per image (default 8000)")
+    im.add_argument("--max-size", type=_int_at_least(64, "an integer >= 64"), default=None, metavar="PX",
+                    help="shrink a photo whose longer side exceeds PX pixels before finding features (faster on "
+                         "large photos; the matches stay in full-resolution pixels; default: full resolution)")
     im.add_argument("--seed", type=_seed_arg, default=0, help="seed of the plane and outlier detection")
     im.add_argument("--K", metavar="K.txt", help="intrinsics of both cameras (a 3x3 whitespace-separated matrix): "
                     "the calibrated estimate, printing R, t and the plane normals with their uncertainties")

@@ -102,8 +102,30 @@ def _unique_rows(x: np.ndarray, order: np.ndarray) -> np.ndarray:
     return np.sort(first)
 
 
+def _downscaled(img: np.ndarray, max_size):
+    """(image, sx, sy): img shrunk (area averaging) so that its longer side is at most max_size
+    pixels, and the scale of each axis (new size / old size); (img, 1, 1) when it already fits."""
+    import cv2
+
+    h, w = img.shape
+    if max_size is None or max(h, w) <= max_size:
+        return img, 1.0, 1.0
+    s = max_size / max(h, w)
+    nw, nh = max(8, int(round(w * s))), max(8, int(round(h * s)))
+    return cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA), nw / w, nh / h
+
+
+def _full_resolution(pts: np.ndarray, sx: float, sy: float) -> np.ndarray:
+    """Keypoints of a downscaled image in the pixels of the original: pixel i of the small image
+    spans [i / s, (i + 1) / s) of the original's pixel edges, so its centre, i, is at (i + 0.5) / s -
+    0.5 in coordinates with the centre of the top-left pixel at 0."""
+    if sx == 1.0 and sy == 1.0:
+        return pts
+    return (pts + 0.5) / np.array([sx, sy]) - 0.5
+
+
 def match(image1, image2, *, detector: str = "sift", ratio: float = 0.8, max_features: int = 8000,
-          cross_check: bool = True) -> Matches:
+          cross_check: bool = True, max_size: int | None = None) -> Matches:
     """Match two images: features, nearest neighbours by brute force, Lowe's ratio test, mutual check.
 
     Args:
@@ -116,6 +138,13 @@ def match(image1, image2, *, detector: str = "sift", ratio: float = 0.8, max_fea
         max_features: at most this many features per image (the strongest by detector response).
         cross_check: also require mutual nearest neighbours (i is the nearest descriptor of image 1
             to j as well).
+        max_size: None (the default: full resolution) or an integer >= 64: an image whose longer side
+            exceeds it is shrunk to that size (area averaging) before the features are detected, as
+            COLMAP's ``max_image_size`` (3200) does; the matches are returned in the original image's
+            pixels all the same. Measured on rendered 3000 x 3000 photos
+            (``benchmarks/results/match_size.md``): full resolution 8.1 s and 2.2 GB for the pair,
+            ``max_size=2000`` 4.3 s and 1.1 GB with the same F accuracy (Zhang 0.10 against 0.13 px),
+            1024 2.3 s and 0.4 GB with an F 4x less accurate.
 
     Returns:
         :class:`Matches` (x1, x2, ratio), ordered by the features of image 1. Matches are one to one
@@ -136,10 +165,15 @@ def match(image1, image2, *, detector: str = "sift", ratio: float = 0.8, max_fea
     max_features = check_int(max_features, "max_features", 2)
     if not isinstance(cross_check, (bool, np.bool_)):
         raise TypeError(f"cross_check: expected a bool, got {type(cross_check).__name__}")
+    if max_size is not None:
+        max_size = check_int(max_size, "max_size", 64)
     img1, img2 = load_gray(image1, "image1"), load_gray(image2, "image2")
 
-    p1, d1, norm = _features(img1, detector, max_features)
-    p2, d2, _ = _features(img2, detector, max_features)
+    small1, sx1, sy1 = _downscaled(img1, max_size)
+    small2, sx2, sy2 = _downscaled(img2, max_size)
+    p1, d1, norm = _features(small1, detector, max_features)
+    p2, d2, _ = _features(small2, detector, max_features)
+    p1, p2 = _full_resolution(p1, sx1, sy1), _full_resolution(p2, sx2, sy2)
     empty = Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
     if d1 is None or d2 is None or len(p1) < 2 or len(p2) < 2:
         return empty

@@ -315,6 +315,38 @@ def test_images_on_bundled_corridor_frames(tmp_path, capsys):
     assert pic.is_file() and pic.stat().st_size > 10_000
 
 
+def test_images_max_size_gives_matches_in_full_resolution_pixels(tmp_path, capsys):
+    """--max-size: photos larger than it are shrunk for the features; the matches (JSON) stay in the
+    photos' own pixels, and the summary and JSON say what was done."""
+    import cv2
+
+    from fhgraph.datasets import corridor
+
+    seq = corridor()
+    paths = []
+    for i in (0, 4):  # 1024 x 1024 copies of the 512 x 512 frames
+        img = cv2.imread(str(seq.image_paths[i]), cv2.IMREAD_GRAYSCALE)
+        paths.append(tmp_path / f"big{i}.png")
+        cv2.imwrite(str(paths[-1]), cv2.resize(img, (1024, 1024), interpolation=cv2.INTER_CUBIC))
+    out = tmp_path / "r.json"
+    assert main(["images", *map(str, paths), "--max-size", "512", "--json", str(out)]) == 0
+    assert "features on photos shrunk to at most 512 px" in capsys.readouterr().out
+    d = json.loads(out.read_text())
+    x1 = np.array(d["matches"]["x1"])
+    assert d["matches"]["max_size"] == 512 and x1.max() > 600  # full-resolution pixels
+    ref = fhgraph.match(*seq.image_paths[:5:4])  # the same content at 512 px: matches at half the coordinates
+    assert abs(len(x1) - len(ref.x1)) < 0.25 * len(ref.x1)
+    with pytest.raises(SystemExit):
+        main(["images", *map(str, paths), "--max-size", "10"])
+
+
+def test_python_dash_m_runs_the_command_line():
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-m", "fhgraph", "images", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "--max-size" in out.stdout
+
+
 def test_images_errors_are_one_line(tmp_path, capsys):
     from fhgraph.datasets import corridor
 

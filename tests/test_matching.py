@@ -75,6 +75,33 @@ def test_paths_colour_and_float_images_give_the_same_matches(tmp_path, plane_pai
         assert np.array_equal(m.x1, ref.x1) and np.array_equal(m.x2, ref.x2)
 
 
+def test_max_size_matches_in_full_resolution_pixels(plane_pair):
+    """Image 2 is image 1 shrunk by exactly 2 (area averaging), so with max_size = its size image 1 is
+    shrunk to the same pixels: every match must map pixel centres, x2 = (x1 + 0.5) / 2 - 0.5, exactly
+    (a mapping x1 / 2 would be 0.25 px off, one without the shrink a sub-pixel spread)."""
+    big = cv2.resize(plane_pair[0], (2 * SIZE, 2 * SIZE - 100), interpolation=cv2.INTER_CUBIC)
+    small = cv2.resize(big, (SIZE, SIZE - 50), interpolation=cv2.INTER_AREA)
+    m = fhgraph.match(big, small, max_size=SIZE, max_features=N_FEATURES)
+    assert len(m.x1) > 300
+    assert np.abs(m.x2 - ((m.x1 + 0.5) / 2.0 - 0.5)).max() < 1e-9
+    assert m.x1[:, 0].max() > SIZE and m.x1[:, 1].max() > SIZE - 50  # in image 1's own pixels
+    same = fhgraph.match(*plane_pair, max_size=SIZE, max_features=N_FEATURES)  # images that fit: unchanged
+    ref = fhgraph.match(*plane_pair, max_features=N_FEATURES)
+    assert np.array_equal(same.x1, ref.x1) and np.array_equal(same.x2, ref.x2)
+
+
+def test_max_size_on_a_warped_plane_keeps_the_homography(plane_pair):
+    """Both photos at twice the resolution, matched at half of it: the matches still follow the true
+    homography in full-resolution pixels."""
+    S = np.diag([2.0, 2.0, 1.0])
+    H2 = S @ H_TRUE @ np.linalg.inv(S)
+    a = cv2.resize(plane_pair[0], (2 * SIZE, 2 * SIZE), interpolation=cv2.INTER_CUBIC)
+    b = cv2.warpPerspective(a, H2, (2 * SIZE, 2 * SIZE))
+    m = fhgraph.match(a, b, max_size=SIZE, max_features=N_FEATURES)
+    d = np.linalg.norm(transfer(H2, m.x1) - m.x2, axis=1)
+    assert len(m.x1) > 300 and np.median(d) < 0.6 and np.mean(d < 2.0) > 0.95
+
+
 def test_bad_input_names_the_argument(tmp_path, plane_pair):
     a, b = plane_pair
     with pytest.raises(ValueError, match="detector"):
@@ -83,6 +110,10 @@ def test_bad_input_names_the_argument(tmp_path, plane_pair):
         fhgraph.match(a, b, ratio=1.5)
     with pytest.raises(TypeError, match="max_features"):
         fhgraph.match(a, b, max_features=10.5)
+    with pytest.raises(ValueError, match="max_size: expected an int >= 64"):
+        fhgraph.match(a, b, max_size=32)
+    with pytest.raises(TypeError, match="max_size"):
+        fhgraph.match(a, b, max_size=1000.0)
     with pytest.raises(FileNotFoundError, match="image2"):
         fhgraph.match(a, tmp_path / "missing.png")
     (tmp_path / "bad.png").write_text("not an image")
