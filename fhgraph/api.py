@@ -68,6 +68,22 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    deviation). A wrong
    match beyond the other matches, where they constrain F weakly, pulls F onto itself and passes the
    usual test (a match 10 px off the true epipolar line left at 1.3 px, the epipole moved by 40 px).
+   A match is an outlier as well when its leverage (the share of F's information along some
+   direction that it holds alone) exceeds ``LEVERAGE_MAX`` and ``LEVERAGE_FACTOR`` times the mean
+   leverage of the matches on no plane, when they are more than ``LEVERAGE_SPARE`` beyond the
+   parameters they determine, and when leaving it out would move the estimate by
+   ``DELETION_INFLUENCE`` or more: then its own test cannot see its error (a wrong match 7.6 px off
+   its true epipolar line, fitted at 0.4 px, leave-one-out statistic 2.3, leverage 0.94, the epipole
+   8 standard deviations off). With planes, correct matches on no plane stay below such a leverage
+   in simulations (at most 0.23 over 6,700), while the wrong ones the other tests keep have a
+   median of 0.59; F alone (``planes=False``) can rest on a correct match of leverage 0.63, which
+   moves F by 0.1 standard deviation (Cook's distance 0.01) and stays. Measured: the epipole's NEES
+   at 1 px noise with 50 wrong matches among 290 (``benchmarks/bench_raw_covariance.py``, 200 draws)
+   13.9 -> 3.5, share above the chi2_2 99% bound 0.21 -> 0.08 (at 0.3 px 5.7 -> 2.3, 0.10 -> 0.025);
+   F's error (18) on 100 synthetic scenes with 30% / 50% wrong matches, geometric mean of new / old
+   0.91 / 0.89 (``planes=False`` 0.87 / 0.85); AdelaideRMF-H the same labels, F changed on 2 of 19
+   scenes by at most 2% (2 runs); work: 3% more function calls at 500 matches with 30% wrong (6 more
+   LM solves over 8 scenes), 1% on AdelaideRMF-H.
    Measured side by side: the epipole's NEES at 1 px noise with 50 wrong matches among 290 (the
    scene of ``benchmarks/bench_raw_covariance.py``, 40 draws), mean 13.5 -> 10.0, share above the
    chi2_2 99% bound 0.28 -> 0.23; AdelaideRMF-H (2 runs), the median Sampson distance of the
@@ -144,6 +160,16 @@ DELETION_ROUNDS = 3
 #: ... made only when the failing matches' Cook's distances add up to at least this (the estimate would
 #: move by half its standard deviation or more); below it they are outliers and the estimate stays
 DELETION_INFLUENCE = 0.25
+#: a match on no plane is also an outlier when it holds alone more than this share of the estimate's
+#: information along some direction (its leverage: the others cannot check it) and more than
+#: LEVERAGE_FACTOR times the mean leverage of the matches on no plane (Hoaglin and Welsch's 2p/n rule, p =
+#: the sum of their leverages: the parameters they determine), when they are more than LEVERAGE_SPARE
+#: matches beyond p (Velleman and Welsch's n - p > 12: fewer than that, and every match is a leverage
+#: point), and when leaving it out would move the estimate by DELETION_INFLUENCE or more (Cook's distance):
+#: unchecked and decisive
+LEVERAGE_MAX = 0.5
+LEVERAGE_FACTOR = 2.0
+LEVERAGE_SPARE = 12
 
 
 class GrossOutlierWarning(UserWarning):
@@ -524,10 +550,12 @@ def _drop_influential(r, x1, x2, labels, level, *, method, sigma, parameterizati
         if not len(off):
             break
         try:
-            stat, _, cook = deletion_statistics(r, x1[off], x2[off], labels[off], robust)
+            stat, _, cook, lev = deletion_statistics(r, x1[off], x2[off], labels[off], robust, return_leverage=True)
         except (ValueError, np.linalg.LinAlgError):  # no covariance at this estimate: keep it as it is
             break
         bad = stat > chi2_quantile(level, 1)
+        if len(lev) - lev.sum() > LEVERAGE_SPARE:
+            bad |= (lev > max(LEVERAGE_MAX, LEVERAGE_FACTOR * lev.mean())) & (cook >= DELETION_INFLUENCE)
         if not bad.any():
             break
         trial = keep.copy()

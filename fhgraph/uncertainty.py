@@ -328,7 +328,7 @@ def covariance_transfer(result, plane, x, gauge_direction=None) -> np.ndarray:
     return _solution(result).covariance_transfer(plane, x, gauge_direction)
 
 
-def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def deletion_statistics(result, x1, x2, labels, robust=None, *, return_leverage: bool = False) -> tuple:
     """Leave-one-out test statistics of the points an estimate was fitted to: for each point, its
     residual under the estimate refitted without it, standardized by that residual's covariance
     (first order, the estimate's own covariance); chi-square with ``dof`` degrees of freedom (1 for a
@@ -350,10 +350,16 @@ def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray
     parameters that removing it makes, in the metric of their covariance, r_i^T (C_i / w_i - M_i)^-1
     M_i (C_i / w_i - M_i)^-1 r_i (1: a move of one standard deviation).
 
+    ``return_leverage``: also return each point's leverage, the largest eigenvalue of (C_i / w_i)^-1
+    M_i (h_i above; in [0, 1)): the share of the estimate's information along some direction that
+    the point holds alone. The fit moves a residual by h_i of its leave-one-out value (r_i = (1 - h_i)
+    r_(i) for one row), so a point with h_i near 1 is all but unchecked by the others: its test
+    statistic above cannot see even a large error.
+
     ``x1``, ``x2``: (N, 2) pixel points the estimate was fitted to; ``labels``: their (N,) plane ids
     as fitted (-1: on no plane); ``robust``: the estimate's :class:`fhgraph.robust.RobustLoss` or
-    None. Returns (statistic (N,), dof (N,), Cook's distance (N,)). Needs an estimate with F (raises
-    ValueError otherwise).
+    None. Returns (statistic (N,), dof (N,), Cook's distance (N,)), and leverage (N,) with
+    ``return_leverage``. Needs an estimate with F (raises ValueError otherwise).
     """
     x1, x2 = check_pair(x1, x2)
     labels = check_labels(labels, len(x1))
@@ -367,7 +373,7 @@ def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray
         raise ValueError("labels: -2 (an outlier) marks a match the estimate was not fitted to; pass only "
                          "the matches it was fitted to")
     n = len(labels)
-    stat, dof, cook = np.zeros(n), np.ones(n, dtype=int), np.zeros(n)
+    stat, dof, cook, lev = np.zeros(n), np.ones(n, dtype=int), np.zeros(n), np.zeros(n)
     s2 = float(result.sigma) ** 2
 
     def weights(d):
@@ -381,6 +387,7 @@ def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray
         D = np.maximum(Cw - M, 1e-12 * s2)
         stat[off] = (Cw / D * r) ** 2 / (s2 + M + M * M / D)
         cook[off] = r * r * M / (D * D)
+        lev[off] = M / Cw
     for k, H in result.H.items():
         on = labels == k
         if not on.any():
@@ -400,4 +407,8 @@ def deletion_statistics(result, x1, x2, labels, robust=None) -> tuple[np.ndarray
         q = np.einsum("nab,nb->na", Di, r)
         cook[on] = np.einsum("na,nab,nb->n", q, M, q)
         dof[on] = 2
-    return stat, dof, cook
+        if return_leverage:  # the largest generalized eigenvalue of (M, Cw): of Cw^-1/2 M Cw^-1/2
+            Lc = np.linalg.cholesky(Cw)
+            A = np.linalg.solve(Lc, np.linalg.solve(Lc, M).transpose(0, 2, 1))
+            lev[on] = np.linalg.eigvalsh(0.5 * (A + A.transpose(0, 2, 1)))[:, -1]
+    return (stat, dof, cook, lev) if return_leverage else (stat, dof, cook)

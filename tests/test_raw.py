@@ -314,3 +314,61 @@ def test_a_dominant_homography_that_its_refit_shrinks_is_not_one():
     except fhgraph.DegenerateError:
         return
     assert len(r.labels) == len(x1) and np.all(np.isfinite(r.residuals)) and np.all(np.isfinite(r.F))
+
+
+def _covariance_scene_draw(draw, wrong=50, sigma=1.0):
+    """Draw ``draw`` of benchmarks/bench_raw_covariance.py: 3 planes of 60 points, 60 on no plane, noise
+    sigma, ``wrong`` wrong matches appended (indices 240 on)."""
+    sc = simulate(3, sigma=0.0, points_per_plane=60, off_plane_points=60, rng=5)
+    gen = np.random.default_rng(1)
+    for _ in range(draw + 1):
+        x1 = np.vstack([sc.x1 + gen.normal(0, sigma, sc.x1.shape), gen.uniform(-256, 256, (wrong, 2))])
+        x2 = np.vstack([sc.x2 + gen.normal(0, sigma, sc.x2.shape), gen.uniform(-256, 256, (wrong, 2))])
+    return sc, x1, x2
+
+
+def test_a_wrong_match_that_holds_f_alone_is_an_outlier(monkeypatch):
+    """A wrong match 7.6 px off its true epipolar line that F bends to (0.4 px) and that passes the
+    leave-one-out test (its leverage 0.94: the other matches cannot check it) is an outlier, and the
+    epipole is then within its 99% ellipse (it was 8 standard deviations off)."""
+    from fhgraph import api
+    from fhgraph.geometry import left_null_vector
+
+    sc, x1, x2 = _covariance_scene_draw(40)
+    e = left_null_vector(sc.F)
+
+    def nees(r):
+        d = r.e2[:2] / r.e2[2] - e[:2] / e[2]
+        return float(d @ np.linalg.solve(r.covariance_e2(), d))
+
+    r = fhgraph.estimate(x1, x2, None, rng=40)
+    assert r.labels[282] == OUTLIER and nees(r) < 9.21
+    monkeypatch.setattr(api, "LEVERAGE_MAX", 2.0)  # no leverage test: the match stays, the epipole is off
+    old = fhgraph.estimate(x1, x2, None, rng=40)
+    assert old.labels[282] == -1 and nees(old) > 9.21
+
+
+def test_the_leverage_test_leaves_matches_without_wrong_ones_alone(monkeypatch):
+    from fhgraph import api
+
+    for draw in range(3):
+        sc, x1, x2 = _covariance_scene_draw(draw, wrong=0)
+        r = fhgraph.estimate(x1, x2, None, rng=draw)
+        monkeypatch.setattr(api, "LEVERAGE_MAX", 2.0)
+        off = fhgraph.estimate(x1, x2, None, rng=draw)
+        monkeypatch.undo()
+        assert np.array_equal(r.labels, off.labels) and np.allclose(r.F, off.F, atol=1e-12)
+
+
+def test_few_matches_on_no_plane_are_not_all_leverage_outliers():
+    """One plane and 11 matches on no plane (20 wrong ones too): F's parallax hangs on those 11, so each
+    of them holds a large share of it; they are kept (without the n - p > 12 condition 56 of 88 were)."""
+    kept = 0
+    for seed in range(8):
+        sc = simulate(1, sigma=1.0, points_per_plane=60, off_plane_points=11, rng=seed)
+        g = np.random.default_rng(seed)
+        x1 = np.vstack([sc.x1, g.uniform(-256, 256, (20, 2))])
+        x2 = np.vstack([sc.x2, g.uniform(-256, 256, (20, 2))])
+        r = fhgraph.estimate(x1, x2, None, rng=0)
+        kept += int(np.sum(r.labels[:len(sc.x1)][sc.labels == -1] == -1))
+    assert kept >= 68  # 72 with the condition

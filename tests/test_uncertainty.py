@@ -191,6 +191,8 @@ def test_deletion_statistics_match_refits_without_the_point(relief):
     r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=0.5, relief=relief)
     stat, dof, cook = uncertainty.deletion_statistics(r, sc.x1, sc.x2, sc.labels)
     assert np.array_equal(dof, np.where(sc.labels < 0, 1, 2))
+    stat2, dof2, cook2, lev = uncertainty.deletion_statistics(r, sc.x1, sc.x2, sc.labels, return_leverage=True)
+    assert np.array_equal(stat2, stat) and np.array_equal(cook2, cook) and np.all((lev > 0) & (lev < 1))
     for i in list(np.flatnonzero(sc.labels < 0)[:3]) + list(np.flatnonzero(sc.labels >= 0)[:3]):
         m = np.arange(len(sc.x1)) != i
         ri = fhgraph.estimate(sc.x1[m], sc.x2[m], sc.labels[m], sigma=0.5, relief=relief, initial={"F": r.F})
@@ -198,11 +200,22 @@ def test_deletion_statistics_match_refits_without_the_point(relief):
         if k < 0:
             res, J = epipolar_residuals(ri.F, sc.x1[i:i + 1], sc.x2[i:i + 1], jacobian=True)
             V = 0.25 + J @ ri.covariance_F() @ J.T
+            # leverage: the fit keeps 1 - h of the leave-one-out residual
+            fit = epipolar_residuals(r.F, sc.x1[i:i + 1], sc.x2[i:i + 1])
+            assert abs(fit[0] - (1.0 - lev[i]) * res[0]) < 2e-3 * abs(res[0]) + 1e-9
         else:
             res, J = homography_residuals(ri.H[k], sc.x1[i:i + 1], sc.x2[i:i + 1], jacobian=True)
             res, J = res[0], J[0]
             u = relief_directions(ri.F, ri.H[k], sc.x1[i:i + 1], sc.x2[i:i + 1])[0]
             V = 0.25 * np.eye(2) + relief**2 * np.outer(u, u) + J @ ri.covariance_H(k) @ J.T
+            # leverage: the largest ratio v^T M v / v^T C v over directions v of the residual plane
+            _, J0 = homography_residuals(r.H[k], sc.x1[i:i + 1], sc.x2[i:i + 1], jacobian=True)
+            M = J0[0] @ r.covariance_H(k) @ J0[0].T
+            u0 = relief_directions(r.F, r.H[k], sc.x1[i:i + 1], sc.x2[i:i + 1])[0]
+            C = 0.25 * np.eye(2) + relief**2 * np.outer(u0, u0)
+            v = np.stack([np.cos(np.linspace(0, np.pi, 20001)), np.sin(np.linspace(0, np.pi, 20001))])
+            ratio = np.einsum("in,ij,jn->n", v, M, v) / np.einsum("in,ij,jn->n", v, C, v)
+            assert lev[i] == pytest.approx(ratio.max(), rel=1e-6)
         actual = float(res @ np.linalg.solve(V, res))
         assert stat[i] == pytest.approx(actual, rel=2e-3, abs=1e-4)
         # Cook's distance: the move of F (or H_k) in the metric of its covariance (pseudo-inverse: rank 7 or 8)
