@@ -362,7 +362,7 @@ def test_the_leverage_test_leaves_matches_without_wrong_ones_alone(monkeypatch):
 
 def test_few_matches_on_no_plane_are_not_all_leverage_outliers():
     """One plane and 11 matches on no plane (20 wrong ones too): F's parallax hangs on those 11, so each
-    of them holds a large share of it; they are kept (without the n - p > 12 condition 56 of 88 were)."""
+    of them holds a large share of it; they are kept (without the n - p > 12 condition 62 of 88 were)."""
     kept = 0
     for seed in range(8):
         sc = simulate(1, sigma=1.0, points_per_plane=60, off_plane_points=11, rng=seed)
