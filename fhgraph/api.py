@@ -60,35 +60,34 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    matches of the Corridor frames (median of 34 pairs; 0.81x with the cores, 0.72x with the loss
    as well; ``benchmarks/results/raw_real.md``).
 7. The matches on no plane of the last refinement (step 6 with "auto", else step 5; also
-   ``planes=False``) are tested leave-one-out
-   (:func:`fhgraph.uncertainty.deletion_statistics`: a match's residual under the estimate refitted
-   without it, against that residual's covariance, above chi2_1(level)); those that fail are
-   outliers, and the estimate is refitted without them (at most ``DELETION_ROUNDS`` times; not when
-   their Cook's distances add up to less than ``DELETION_INFLUENCE``, a move below half a standard
-   deviation). A wrong
-   match beyond the other matches, where they constrain F weakly, pulls F onto itself and passes the
-   usual test (a match 10 px off the true epipolar line left at 1.3 px, the epipole moved by 40 px).
-   A match is an outlier as well when its leverage (the share of F's information along some
+   ``planes=False``) are tested leave-one-out (:func:`fhgraph.uncertainty.deletion_statistics`: a
+   match's residual under the estimate refitted without it, against that residual's covariance, above
+   chi2_1(level)); those that fail are outliers, and the estimate is refitted without them (at most
+   ``DELETION_ROUNDS`` times; not when their Cook's distances add up to less than
+   ``DELETION_INFLUENCE``, a move below half a standard deviation). A wrong match beyond the other
+   matches, where they constrain F weakly, pulls F onto itself and passes the usual test (a match 10 px
+   off the true epipolar line left at 1.3 px, the epipole moved by 40 px). Measured side by side when
+   this test came in: the epipole's NEES at 1 px noise with 50 wrong matches among 290 (the scene of
+   ``benchmarks/bench_raw_covariance.py``, 40 draws), mean 13.5 -> 10.0, share above the chi2_2 99%
+   bound 0.28 -> 0.23; AdelaideRMF-H (2 runs), the median Sampson distance of the hand-labelled inliers
+   0.2556 -> 0.2470 px with the same misclassification (5.34%), at 4-7% more time (min of 3 runs;
+   refitting whenever a match fails: 0.2461 px).
+8. A match on no plane is an outlier as well when its leverage (the share of F's information along some
    direction that it holds alone) exceeds ``LEVERAGE_MAX`` and ``LEVERAGE_FACTOR`` times the mean
    leverage of the matches on no plane, when they are more than ``LEVERAGE_SPARE`` beyond the
-   parameters they determine, and when leaving it out would move the estimate by
-   ``DELETION_INFLUENCE`` or more: then its own test cannot see its error (a wrong match 7.6 px off
-   its true epipolar line, fitted at 0.4 px, leave-one-out statistic 2.3, leverage 0.94, the epipole
-   8 standard deviations off). With planes, correct matches on no plane stay below such a leverage
-   in simulations (at most 0.23 over 6,700), while the wrong ones the other tests keep have a
-   median of 0.59; F alone (``planes=False``) can rest on a correct match of leverage 0.63, which
-   moves F by 0.1 standard deviation (Cook's distance 0.01) and stays. Measured: the epipole's NEES
-   at 1 px noise with 50 wrong matches among 290 (``benchmarks/bench_raw_covariance.py``, 200 draws)
-   13.9 -> 3.5, share above the chi2_2 99% bound 0.21 -> 0.08 (at 0.3 px 5.7 -> 2.3, 0.10 -> 0.025);
-   F's error (18) on 100 synthetic scenes with 30% / 50% wrong matches, geometric mean of new / old
-   0.91 / 0.89 (``planes=False`` 0.87 / 0.85); AdelaideRMF-H the same labels, F changed on 2 of 19
-   scenes by at most 2% (2 runs); work: 3% more function calls at 500 matches with 30% wrong (6 more
-   LM solves over 8 scenes), 1% on AdelaideRMF-H.
-   Measured side by side: the epipole's NEES at 1 px noise with 50 wrong matches among 290 (the
-   scene of ``benchmarks/bench_raw_covariance.py``, 40 draws), mean 13.5 -> 10.0, share above the
-   chi2_2 99% bound 0.28 -> 0.23; AdelaideRMF-H (2 runs), the median Sampson distance of the
-   hand-labelled inliers 0.2556 -> 0.2470 px with the same misclassification (5.34%), at 4-7% more
-   time (min of 3 runs; refitting whenever a match fails: 0.2461 px).
+   parameters they determine, and when leaving it out would move the estimate by ``DELETION_INFLUENCE``
+   or more: then its own test cannot see its error (a wrong match 7.6 px off its true epipolar line,
+   fitted at 0.4 px, leave-one-out statistic 2.3, leverage 0.94, the epipole 8 standard deviations
+   off). With planes, correct matches on no plane stay below such a leverage in simulations (at most
+   0.23 over 6,700), while the wrong ones the other tests keep have a median of 0.59; F alone
+   (``planes=False``) can rest on a correct match of leverage 0.63, which moves F by 0.1 standard
+   deviation (Cook's distance 0.01) and stays. Measured side by side: the epipole's NEES at 1 px noise
+   with 50 wrong matches among 290 (``benchmarks/bench_raw_covariance.py``, 200 draws) 13.9 -> 3.5,
+   share above the chi2_2 99% bound 0.21 -> 0.08 (at 0.3 px 5.7 -> 2.3, 0.10 -> 0.025); F's error (18)
+   on 100 synthetic scenes with 30% / 50% wrong matches, geometric mean of new / old 0.91 / 0.89
+   (``planes=False`` 0.87 / 0.85); AdelaideRMF-H the same labels, F changed on 2 of 19 scenes by at
+   most 2% (2 runs); work: 3% more function calls at 500 matches with 30% wrong (6 more LM solves over
+   8 scenes), 1% on AdelaideRMF-H.
 
 The probability level is ``AUTO_LEVEL`` (0.99). Measured choices: ``benchmarks/results/raw.md``.
 """
