@@ -16,6 +16,11 @@ the plane each pixel of view 1 shows. Per scene, side by side on the same matche
   (``bench_images.opencv_pipeline``), wall clock in-process, one run each, after one untimed
   scene.
 
+A second, harder family (seeds 100 on, nothing tuned on it either): camera 2 turned by up to +-0.2 rad
+per angle, baselines 0.1-1.0, and a free-standing textured panel (1.6 x 1.6 units, 3.5-4.5 units
+ahead, turned up to 0.8 / 0.5 about its axes) in front of the walls: four planes, the panel occluding
+parts of the others.
+
 Run from the repository root: ``PYTHONPATH=. python benchmarks/bench_rendered.py [--scenes 20]``;
 writes ``benchmarks/results/rendered.md`` and ``rendered.json``.
 """
@@ -44,25 +49,32 @@ from rendering import SIZE, camera, render_planes, rotation  # noqa: E402
 OUT = REPO / "benchmarks" / "results"
 
 
-def room(rng, size: int = SIZE):
+def room(rng, size: int = SIZE, harder: bool = False):
     """Two walls and the floor of a room corner, and the two cameras (see the module docstring): the
     walls from 6 units above the camera to 2.5 below it, the floor 2.5 below. ``size``: the images'
-    side in pixels (the focal length scales with it: the same view at a higher resolution)."""
+    side in pixels (the focal length scales with it: the same view at a higher resolution).
+    ``harder``: the second family of the module docstring (larger turns and baselines from 0.1, a
+    panel in front)."""
     f = 500.0 * size / SIZE
     K = np.array([[f, 0, size / 2], [0, f, size / 2], [0, 0, 1]])
     d = rng.standard_normal(3)
-    baseline = d / np.linalg.norm(d) * rng.uniform(0.3, 1.0)
+    baseline = d / np.linalg.norm(d) * rng.uniform(0.1 if harder else 0.3, 1.0)
     P1 = camera(K, np.eye(3), np.zeros(3))
-    P2 = camera(K, rotation(*rng.uniform(-0.08, 0.08, 3)), baseline)
+    turn = 0.2 if harder else 0.08
+    P2 = camera(K, rotation(*rng.uniform(-turn, turn, 3)), baseline)
     fold = np.array([0.0, -6.0, 8.0])
     left, right, up = np.array([-1.0, 0.0, -0.7]) * 9.0, np.array([1.0, 0.0, -0.7]) * 9.0, np.array([0.0, 8.5, 0.0])
     floor = fold + up
-    return render_planes(rng, [(fold, left, up), (fold, right, up), (floor, 0.5 * left, 0.5 * right)], P1, P2,
-                         size)
+    planes = [(fold, left, up), (fold, right, up), (floor, 0.5 * left, 0.5 * right)]
+    if harder:  # painted last: it occludes the walls (render_planes paints in order)
+        c = np.array([rng.uniform(-1, 1), rng.uniform(-1.5, 0.5), 4.0 + rng.uniform(-0.5, 0.5)])
+        a, b = np.array([1.6, 0.0, rng.uniform(-0.8, 0.8)]), np.array([0.0, 1.6, rng.uniform(-0.5, 0.5)])
+        planes.append((c - 0.5 * a - 0.5 * b, a, b))
+    return render_planes(rng, planes, P1, P2, size)
 
 
-def one(seed: int) -> dict:
-    sc = room(np.random.default_rng(seed))
+def one(seed: int, harder: bool = False) -> dict:
+    sc = room(np.random.default_rng(seed), harder=harder)
     with tempfile.TemporaryDirectory() as tmp:
         paths = [Path(tmp) / f"{k}.png" for k in (1, 2)]
         for p, img in zip(paths, sc.images):
@@ -79,7 +91,7 @@ def one(seed: int) -> dict:
     z = lambda F: zhang_distance(F, sc.F, (SIZE, SIZE), samples=20000, rng=0) if F is not None else np.inf  # noqa: E731
     px = np.clip(np.rint(m.x1).astype(int), 0, SIZE - 1)
     gt = sc.plane_map[px[:, 1], px[:, 0]]
-    out = {"seed": seed, "matches": int(len(m.x1)), "z_default": z(r.F), "z_estimate": z(re.F), "z_magsac": z(magsac),
+    out = {"seed": seed, "family": "harder" if harder else "rooms", "matches": int(len(m.x1)), "z_default": z(r.F), "z_estimate": z(re.F), "z_magsac": z(magsac),
            "t_ours": t_ours, "t_cv": t_cv, "status": str(r.status)}
     for name, res in (("default", r), ("estimate", re)):
         big, hit = found_planes(gt, res.labels, list(res.H))
@@ -87,11 +99,8 @@ def one(seed: int) -> dict:
     return out
 
 
-def markdown(rows) -> str:
-    L = ["# Rendered rooms: two walls and the floor, from two photos", "",
-         "Written by `benchmarks/bench_rendered.py` (its docstring says what is measured); scenes no parameter was "
-         "tuned on. Ratio = Zhang distance to the cameras' F, ours over MAGSAC++'s on the same matches.", "",
-         "| seed | matches | default / MAGSAC | estimate / MAGSAC | MAGSAC px | planes found (default) | "
+def table(rows) -> list:
+    L = ["| seed | matches | default / MAGSAC | estimate / MAGSAC | MAGSAC px | planes found (default) | "
          "planes found (estimate) | time ours / OpenCV |",
          "|---|---|---|---|---|---|---|---|"]
     for w in rows:
@@ -107,6 +116,18 @@ def markdown(rows) -> str:
               f"{sum(w[f'hit_{name}'] for w in rows)} of {sum(w[f'big_{name}'] for w in rows)}."]
     tr = np.array([w["t_ours"] / w["t_cv"] for w in rows])
     L.append(f"- time (default) / OpenCV: median {np.median(tr):.2f}, max {tr.max():.2f}.")
+    return L
+
+
+def markdown(rows) -> str:
+    L = ["# Rendered rooms: two walls and the floor, from two photos", "",
+         "Written by `benchmarks/bench_rendered.py` (its docstring says what is measured); scenes no parameter was "
+         "tuned on. Ratio = Zhang distance to the cameras' F, ours over MAGSAC++'s on the same matches.", ""]
+    L += table([w for w in rows if w.get("family", "rooms") == "rooms"])
+    harder = [w for w in rows if w.get("family") == "harder"]
+    if harder:
+        L += ["", "## Harder: turns up to 0.2 rad, baselines from 0.1, a panel in front (four planes, occlusion)", ""]
+        L += table(harder)
     return "\n".join(L) + "\n"
 
 
@@ -118,6 +139,9 @@ def main(argv=None):
     rows = []
     for seed in range(args.scenes):
         rows.append(one(seed))
+        print(rows[-1], flush=True)
+    for seed in range(100, 100 + args.scenes):
+        rows.append(one(seed, harder=True))
         print(rows[-1], flush=True)
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "rendered.json").write_text(json.dumps(rows, indent=1))
