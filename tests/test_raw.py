@@ -220,14 +220,15 @@ def test_fifty_thousand_matches_do_not_take_the_process_down():
     assert int(planes) == 3 and float(err) < 0.03
 
 
-def _leverage_draw(draw=37):
-    """The bench_raw_covariance scene (3 planes of 60, 60 off, 1 px noise, 50 wrong matches), draw 37: one
-    wrong match lies beyond the other matches of view 2, 10.3 px off its true epipolar line."""
+def _leverage_draw(draw=37, wrong=50):
+    """Draw ``draw`` of benchmarks/bench_raw_covariance.py: 3 planes of 60 points, 60 on no plane, 1 px
+    noise, ``wrong`` wrong matches appended (indices 240 on). In draw 37 one wrong match lies beyond the
+    other matches of view 2, 10.3 px off its true epipolar line."""
     sc = simulate(3, sigma=0.0, points_per_plane=60, off_plane_points=60, rng=5)
     gen = np.random.default_rng(1)
     for _ in range(draw + 1):
-        x1 = np.vstack([sc.x1 + gen.normal(0, 1.0, sc.x1.shape), gen.uniform(-256, 256, (50, 2))])
-        x2 = np.vstack([sc.x2 + gen.normal(0, 1.0, sc.x2.shape), gen.uniform(-256, 256, (50, 2))])
+        x1 = np.vstack([sc.x1 + gen.normal(0, 1.0, sc.x1.shape), gen.uniform(-256, 256, (wrong, 2))])
+        x2 = np.vstack([sc.x2 + gen.normal(0, 1.0, sc.x2.shape), gen.uniform(-256, 256, (wrong, 2))])
     return sc, x1, x2
 
 
@@ -316,17 +317,6 @@ def test_a_dominant_homography_that_its_refit_shrinks_is_not_one():
     assert len(r.labels) == len(x1) and np.all(np.isfinite(r.residuals)) and np.all(np.isfinite(r.F))
 
 
-def _covariance_scene_draw(draw, wrong=50, sigma=1.0):
-    """Draw ``draw`` of benchmarks/bench_raw_covariance.py: 3 planes of 60 points, 60 on no plane, noise
-    sigma, ``wrong`` wrong matches appended (indices 240 on)."""
-    sc = simulate(3, sigma=0.0, points_per_plane=60, off_plane_points=60, rng=5)
-    gen = np.random.default_rng(1)
-    for _ in range(draw + 1):
-        x1 = np.vstack([sc.x1 + gen.normal(0, sigma, sc.x1.shape), gen.uniform(-256, 256, (wrong, 2))])
-        x2 = np.vstack([sc.x2 + gen.normal(0, sigma, sc.x2.shape), gen.uniform(-256, 256, (wrong, 2))])
-    return sc, x1, x2
-
-
 def test_a_wrong_match_that_holds_f_alone_is_an_outlier(monkeypatch):
     """A wrong match 7.6 px off its true epipolar line that F bends to (0.4 px) and that passes the
     leave-one-out test (its leverage 0.94: the other matches cannot check it) is an outlier, and the
@@ -334,7 +324,7 @@ def test_a_wrong_match_that_holds_f_alone_is_an_outlier(monkeypatch):
     from fhgraph import api
     from fhgraph.geometry import left_null_vector
 
-    sc, x1, x2 = _covariance_scene_draw(40)
+    sc, x1, x2 = _leverage_draw(40)
     e = left_null_vector(sc.F)
 
     def nees(r):
@@ -352,7 +342,7 @@ def test_the_leverage_test_leaves_matches_without_wrong_ones_alone(monkeypatch):
     from fhgraph import api
 
     for draw in range(3):
-        sc, x1, x2 = _covariance_scene_draw(draw, wrong=0)
+        sc, x1, x2 = _leverage_draw(draw, wrong=0)
         r = fhgraph.estimate(x1, x2, None, rng=draw)
         monkeypatch.setattr(api, "LEVERAGE_MAX", 2.0)
         off = fhgraph.estimate(x1, x2, None, rng=draw)

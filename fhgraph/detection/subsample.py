@@ -30,13 +30,6 @@ def stratified_subsample(x: np.ndarray, m: int, gen: np.random.Generator, cells:
     order = np.lexsort((gen.random(n), cell))  # by cell, then at random within it
     first = np.r_[0, np.flatnonzero(np.diff(cell[order])) + 1]
     count = np.diff(np.r_[first, n])
-    rank = np.empty(n, dtype=np.float64)
-    rank[order] = np.arange(n) - np.repeat(first, count)
-    cells_of = cell[order][first]  # the occupied cells, in order
-    offset = np.zeros(cells * cells)
-    size = np.ones(cells * cells)
-    offset[cells_of] = gen.random(len(cells_of))
-    size[cells_of] = count
-    key = (rank + offset[cell]) / size[cell]
-    pick = np.argpartition(key, m - 1)[:m]
-    return np.sort(pick)
+    rank = np.arange(n) - np.repeat(first, count)  # in cell order
+    key = (rank + np.repeat(gen.random(len(first)), count)) / np.repeat(count, count)
+    return np.sort(order[np.argpartition(key, m - 1)[:m]])
