@@ -24,7 +24,9 @@ class Matches(NamedTuple):
     """Matches between two images (unpacks as ``x1, x2, ratio = fhgraph.match(a, b)``).
 
     x1, x2: (N, 2) float64 pixel coordinates in images 1 and 2 (x right, y down, the centre of the
-    top-left pixel at (0, 0), as OpenCV's keypoints); row i of one matches row i of the other.
+    top-left pixel at (0, 0), the convention of OpenCV's geometry functions; OpenCV's SIFT and ORB
+    keypoints are corrected to it: :data:`SIFT_OFFSET`, :func:`_orb_points`); row i of one matches
+    row i of the other.
     ratio: (N,) float64, the distance to the nearest descriptor of image 2 over the distance to the
     second nearest (Lowe's ratio, in [0, 1); smaller is more distinctive).
     """
@@ -84,16 +86,49 @@ def load_gray(image, name: str = "image") -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
+#: the offset (pixels, in x and in y) of the keypoints of OpenCV's SIFT with its default scale pyramid:
+#: the image is doubled by pixel-centre-aligned linear interpolation (pixel i of the doubled image is at
+#: (i - 0.5) / 2 of the original), but keypoints are mapped back as i / 2 (opencv/opencv issue #23123,
+#: open). Measured on rendered photos: 0.250 at every octave (180-degree turns of an image, 10,000
+#: keypoints), and the transfer error of SIFT matches under their planes' exact homographies drops from
+#: 0.101 to 0.082 px (median) without it (``tests/test_matching.py``).
+SIFT_OFFSET = 0.25
+
+
 def _features(img: np.ndarray, detector: str, max_features: int):
+    """(keypoints (N, 2) in pixels with the centre of the top-left pixel at 0, descriptors, norm)."""
     import cv2
 
     if detector == "sift":
-        det, norm = cv2.SIFT_create(nfeatures=max_features), cv2.NORM_L2
-    else:
-        det, norm = cv2.ORB_create(nfeatures=max_features), cv2.NORM_HAMMING
+        # the legacy pyramid, asked for by name (OpenCV's default, whose offset is known exactly); its
+        # "precise" upscaling has no offset but finds other keypoints (4% fewer matches on the harder
+        # rendered pairs of benchmarks/bench_rendered.py, F less accurate on them: not used)
+        det = cv2.SIFT_create(nfeatures=max_features, enable_precise_upscale=False)
+        kps, desc = det.detectAndCompute(img, None)
+        pts = np.array([k.pt for k in kps], dtype=np.float64).reshape(-1, 2) - SIFT_OFFSET
+        return pts, desc, cv2.NORM_L2
+    det = cv2.ORB_create(nfeatures=max_features)
     kps, desc = det.detectAndCompute(img, None)
-    pts = np.array([k.pt for k in kps], dtype=np.float64).reshape(-1, 2)
-    return pts, desc, norm
+    return _orb_points(kps, img.shape, det.getScaleFactor()), desc, cv2.NORM_HAMMING
+
+
+def _orb_points(kps, shape, factor: float) -> np.ndarray:
+    """ORB keypoints in the pixels of the image. ORB finds a keypoint at integer pixel i of pyramid
+    level L, an image of round(W / f^L) x round(H / f^L) pixels resized from the one above with
+    pixel centres aligned, and reports it at i f^L. Pixel i of that level is at (i + 0.5) W / W_L -
+    0.5 of the image (the centre-aligned maps of the levels compose to that), up to 0.6 px from i f^L
+    (0.1 px at level 1, 0.62 at level 3 of a 512-pixel image; those positions are inconsistent under
+    a 180-degree turn of the image, these are not)."""
+    n = len(kps)
+    pts = np.array([k.pt for k in kps], dtype=np.float64).reshape(n, 2)
+    level = np.array([k.octave for k in kps], dtype=np.int64)
+    h, w = shape
+    for L in np.unique(level[level > 0]):
+        s = level == L
+        scale = float(factor) ** int(L)
+        size = np.array([max(1, round(w / scale)), max(1, round(h / scale))], dtype=np.float64)
+        pts[s] = (np.rint(pts[s] / scale) + 0.5) * (np.array([w, h]) / size) - 0.5
+    return pts
 
 
 def _unique_rows(x: np.ndarray, order: np.ndarray) -> np.ndarray:

@@ -154,3 +154,25 @@ def test_estimate_from_matches_of_a_rendered_corner_finds_both_walls_and_F(corne
     assert zhang_distance(r.F, corner.F, (SIZE, SIZE)) < 1.0
     magsac, _ = cv2.findFundamentalMat(m.x1, m.x2, cv2.USAC_MAGSAC, 1.0, 0.999, 10000)
     assert zhang_distance(r.F, corner.F, (SIZE, SIZE)) < zhang_distance(magsac, corner.F, (SIZE, SIZE))
+
+
+@pytest.mark.parametrize("detector", ["sift", "orb"])
+def test_keypoints_are_where_the_pixels_are_under_a_half_turn(plane_pair, detector):
+    """Image 2 is image 1 turned by 180 degrees, exactly (pixel (u, v) -> (W-1-u, H-1-v)), so every
+    correct match has x2 = (W-1, H-1) - x1. OpenCV's SIFT keypoints are 0.25 px off in x and y at
+    every octave (its doubled first octave; opencv/opencv#23123) and ORB's up to 0.6 px at its
+    coarser pyramid levels: uncorrected, x1 + x2 - (W-1, H-1) is 0.5 px (SIFT) or up to 1.2 px (ORB),
+    the same in x and y for every match of a level, so a bias that cancels under a shift of both
+    images moves F and the pose when the cameras turn."""
+    a = plane_pair[0][:, 40:]  # not square: the two axes are checked with different sizes
+    b = np.ascontiguousarray(a[::-1, ::-1])
+    m = fhgraph.match(a, b, detector=detector, max_features=1500)
+    assert len(m.x1) > 300
+    h, w = a.shape
+    d = m.x1 + m.x2 - np.array([w - 1.0, h - 1.0])
+    good = np.linalg.norm(d, axis=1) < 2.0
+    assert good.mean() > 0.9
+    if detector == "sift":  # sub-pixel positions: symmetric to a few thousandths of a pixel
+        assert np.abs(np.median(d[good], axis=0)).max() < 0.01
+    else:  # integer positions of the levels: the same positions, exactly, on both sides
+        assert np.quantile(np.abs(d[good]), 0.9) < 1e-6
