@@ -40,8 +40,8 @@ Writes ``benchmarks/results/calibrated.md`` (and ``calibrated.json``).
    (uniform in the points' bounding box, seeded by the pair), against OpenCV's ``findEssentialMat`` +
    ``recoverPose``, PoseLib's refinement of OpenCV's pose on OpenCV's inliers, and PoseLib's own robust
    ``estimate_relative_pose`` (LO-RANSAC, 1 px); median errors over the pairs, and how many pairs each
-   method failed on (an exception or no pose). Also on the 20 rendered rooms of ``bench_rendered.py`` (exact
-   cameras, independent of the matches).
+   method failed on (an exception or no pose). Also on the 20 rendered rooms of ``bench_rendered.py`` and its
+   20 harder ones (turns up to 0.2 rad, a panel in front; exact cameras, independent of the matches).
 
 2. **Monte Carlo covariance** (synthetic: ``simulate(2, sigma=1)``, fixed scene, ``--draws`` noise
    draws): the predicted covariance (``covariance_pose()`` 5x5, ``covariance_normal(k)``) at the
@@ -229,17 +229,17 @@ def _raw_pair(x1, x2, K1, K2, Rt, tt) -> dict:
     return out
 
 
-def rendered_rooms(scenes: int = 20) -> list:
-    """``_raw_pair`` on the SIFT matches of ``bench_rendered.py``'s rendered rooms (seeds 0..scenes-1; exact
-    cameras, f = 500 px, independent of the matches)."""
+def rendered_rooms(scenes: int = 20, harder: bool = False) -> list:
+    """``_raw_pair`` on the SIFT matches of ``bench_rendered.py``'s rendered rooms (seeds 0..scenes-1, or its
+    harder family, seeds 100.., with ``harder``; exact cameras, f = 500 px, independent of the matches)."""
     import tempfile
 
     import bench_rendered as br  # puts tests/ (the renderer) on the path
 
     rows = []
     K = np.array([[500.0, 0.0, br.SIZE / 2], [0.0, 500.0, br.SIZE / 2], [0.0, 0.0, 1.0]])
-    for seed in range(scenes):
-        sc = br.room(np.random.default_rng(seed))
+    for seed in range(100 if harder else 0, (100 if harder else 0) + scenes):
+        sc = br.room(np.random.default_rng(seed), harder=harder)
         with tempfile.TemporaryDirectory() as tmp:
             paths = [Path(tmp) / f"{k}.png" for k in (1, 2)]
             for p, img in zip(paths, sc.images):
@@ -285,6 +285,7 @@ def raw_with_K() -> dict:
                 rows.append(_raw_pair(x1, x2, K1, K2, Rt, tt))
         sets[f"{name} tracks + 30% wrong"] = rows
     sets["rendered rooms"] = rendered_rooms()
+    sets["rendered rooms, harder"] = rendered_rooms(harder=True)
     out = {}
     for key, rows in sets.items():
         out[key] = {"pairs": len(rows)}
