@@ -362,3 +362,29 @@ def test_few_matches_on_no_plane_are_not_all_leverage_outliers():
         r = fhgraph.estimate(x1, x2, None, rng=0)
         kept += int(np.sum(r.labels[:len(sc.x1)][sc.labels == -1] == -1))
     assert kept >= 68  # 72 with the condition
+
+
+def test_refit_F_keeps_a_refinement_that_lowers_the_msac_cost_though_one_inlier_leaves():
+    """refit_F accepts a refinement by the MSAC cost sum min(S_i, t) over all matches, not by the
+    inlier count: here the refined F (exact for all matches but one) loses that one match across the
+    bound, and is still the better F by far; a refinement that raises the cost is refused."""
+    from fhgraph.detection.robust_f import refit_F
+
+    sc = simulate(2, sigma=0.0, points_per_plane=40, off_plane_points=40, rng=3)
+    x1, x2 = sc.x1.copy(), sc.x2.copy()
+    F1 = sc.F / np.linalg.norm(sc.F)
+    U, S, Vt = np.linalg.svd(F1 * (1 + 2e-3 * np.random.default_rng(0).standard_normal((3, 3))))
+    F0 = U @ np.diag([S[0], S[1], 0.0]) @ Vt  # a nearby rank-2 F: every match a little off
+    l1 = F1 @ np.r_[x1[0], 1.0]
+    n1 = l1[:2] / np.hypot(l1[0], l1[1])
+    # match 0 moved 0.6 px off its epipolar line under F1, to the side where F0's line is
+    x2[0] = min((x2[0] + s * 0.6 * n1 for s in (1.0, -1.0)), key=lambda y: sampson_F(F0, x1[:1], y[None])[0])
+    S0, S1 = sampson_F(F0, x1, x2), sampson_F(F1, x1, x2)
+    t = 0.5 * (S0.max() + S1[0])  # the bound between them
+    assert S1[0] > t and np.all(S1[1:] < 1e-12) and np.all(S0 < t)  # F1 has one inlier fewer
+    assert np.minimum(S1, t).sum() < np.minimum(S0, t).sum()
+    opts = PlaneDetectionOptions(F_refinement_rounds=1)
+    out = refit_F(F0, x1, x2, t, opts, lambda a, b, F: F1)
+    np.testing.assert_allclose(out, F1)
+    worse = F0 + 1e-3 * np.eye(3)[::-1]
+    assert np.array_equal(refit_F(F0, x1, x2, t, opts, lambda a, b, F: worse), F0)

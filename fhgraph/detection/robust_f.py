@@ -31,7 +31,7 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
             and refined on all of them) and ``F_refinement_rounds`` are read.
         refine_F: callable (x1, x2, F0) -> F (3, 3) refining F on the given matches from F0 (raising
             ValueError when it cannot); with it, up to ``opts.F_refinement_rounds`` rounds refit F on its inliers
-            and recount them, while the inlier set does not shrink. None: OpenCV's F is kept.
+            and recount them, while the MSAC cost does not grow (:func:`refit_F`). None: OpenCV's F is kept.
 
     Returns:
         F (3, 3), unit Frobenius norm, or None when OpenCV fails or fewer than 8 matches are inliers.
@@ -69,8 +69,18 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
 
 def refit_F(F, x1, x2, t_F, opts, refine_F):
     """F (3, 3) after the refinement rounds of :func:`robust_F` on its inliers at the bound t_F
-    (pixels^2), from a given F, or None (fewer than 8 inliers)."""
-    inl = sampson_F(F, x1, x2) < t_F
+    (pixels^2), from a given F, or None (fewer than 8 inliers).
+
+    Each round refines F on the current inliers and is kept unless it raises the MSAC cost
+    sum_i min(S_i, t_F) over all matches (S_i the Sampson error (14)). (Requiring the inlier set not
+    to shrink instead made the outcome hang on one match at the bound: on the SIFT matches of Corridor
+    frames 0 and 4 a refinement that brought the matches' noise scale from 0.206 to 0.174 px was
+    refused for losing one of 222 inliers, or taken, depending on OpenCV's minimal samples, and
+    fhgraph's F was 1.34x or 0.92x MAGSAC's distance to the cameras' F under 0.02 px shifts of the
+    matches.)"""
+    d = sampson_F(F, x1, x2)
+    inl = d < t_F
+    cost = float(np.minimum(d, t_F).sum())
     for _ in range(opts.F_refinement_rounds if refine_F is not None else 0):
         if inl.sum() < 8:
             break
@@ -78,10 +88,11 @@ def refit_F(F, x1, x2, t_F, opts, refine_F):
             F_new = refine_F(x1[inl], x2[inl], F)
         except ValueError:  # DegenerateError included: keep the current F
             break
-        new = sampson_F(F_new, x1, x2) < t_F
-        if new.sum() < inl.sum():
+        d = sampson_F(F_new, x1, x2)
+        new, new_cost = d < t_F, float(np.minimum(d, t_F).sum())
+        if new_cost > cost:
             break
-        F, stop, inl = F_new, np.array_equal(new, inl), new
+        F, stop, inl, cost = F_new, np.array_equal(new, inl), new, new_cost
         if stop:
             break
     return F if inl.sum() >= 8 else None
