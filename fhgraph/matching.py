@@ -90,8 +90,8 @@ def load_gray(image, name: str = "image") -> np.ndarray:
 #: the image is doubled by pixel-centre-aligned linear interpolation (pixel i of the doubled image is at
 #: (i - 0.5) / 2 of the original), but keypoints are mapped back as i / 2 (opencv/opencv issue #23123,
 #: open). Measured on rendered photos: 0.250 at every octave (180-degree turns of an image, 10,000
-#: keypoints), and the transfer error of SIFT matches under their planes' exact homographies drops from
-#: 0.101 to 0.082 px (median) without it (``tests/test_matching.py``).
+#: keypoints); corrected, the median transfer error of SIFT matches under their planes' exact homographies
+#: drops from 0.101 to 0.082 px (``tests/test_matching.py`` checks the half turn).
 SIFT_OFFSET = 0.25
 
 

@@ -162,8 +162,8 @@ def test_keypoints_are_where_the_pixels_are_under_a_half_turn(plane_pair, detect
     correct match has x2 = (W-1, H-1) - x1. OpenCV's SIFT keypoints are 0.25 px off in x and y at
     every octave (its doubled first octave; opencv/opencv#23123) and ORB's up to 0.6 px at its
     coarser pyramid levels: uncorrected, x1 + x2 - (W-1, H-1) is 0.5 px (SIFT) or up to 1.2 px (ORB),
-    the same in x and y for every match of a level, so a bias that cancels under a shift of both
-    images moves F and the pose when the cameras turn."""
+    the same in x and y for every match of a level. (A shift common to both images is no harmless
+    change of origin: it moves F and the pose when the cameras turn.)"""
     a = plane_pair[0][:, 40:]  # not square: the two axes are checked with different sizes
     b = np.ascontiguousarray(a[::-1, ::-1])
     m = fhgraph.match(a, b, detector=detector, max_features=1500)
