@@ -177,9 +177,10 @@ def match(image1, image2, *, detector: str = "sift", ratio: float = 0.8, max_fea
             exceeds it is shrunk to that size (area averaging) before the features are detected, as
             COLMAP's ``max_image_size`` (3200) does; the matches are returned in the original image's
             pixels all the same. Measured on rendered 3000 x 3000 photos
-            (``benchmarks/results/match_size.md``): full resolution 8.1 s and 2.2 GB for the pair,
-            ``max_size=2000`` 4.3 s and 1.1 GB with the same F accuracy (Zhang 0.10 against 0.13 px),
-            1024 2.3 s and 0.4 GB with an F 4x less accurate.
+            (``benchmarks/results/match_size.md``, medians of 4 scenes): ``max_size=2000`` takes 0.55x
+            the time and half the memory of full resolution (2.2 -> 1.1 GB for the pair), the matches'
+            error grows 0.067 -> 0.078 px and F's 0.11 -> 0.16 px (Zhang); 1024: 0.4x the time, 0.4 GB,
+            F 0.40 px.
 
     Returns:
         :class:`Matches` (x1, x2, ratio), ordered by the features of image 1. Matches are one to one
