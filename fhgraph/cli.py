@@ -521,14 +521,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Run the command line; 0 on success, 2 for a usage or data error (one line on stderr)."""
+    """Run the command line; 0 on success, 2 for a usage or data error (one line on stderr), 141 when
+    the reader of standard output went away (``fhgraph images A B | head``; no traceback)."""
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except (CLIError, ValueError) as exc:  # ValueError (with DegenerateError): data the library rejected
         message = " ".join(str(exc).split())
         print(f"fhgraph {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # what is still buffered for stdout goes nowhere (Python's own advice)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a process killed by it
 
 
 if __name__ == "__main__":  # pragma: no cover

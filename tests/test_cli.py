@@ -452,3 +452,16 @@ def test_damaged_npz_is_a_cli_error_and_leaves_no_file_open(tmp_path):
                 read_matches(p)
             gc.collect()
     assert not [w for w in seen if issubclass(w.category, ResourceWarning)]
+
+
+def test_a_closed_stdout_ends_the_command_quietly():
+    """``fhgraph demo | head -1``: the reader goes away before the output is written; no traceback,
+    exit status 141 (128 + SIGPIPE, as for a process the signal kills)."""
+    import subprocess
+
+    p = subprocess.Popen([sys.executable, "-m", "fhgraph", "demo"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # before the child has imported anything: its first write or flush meets a closed pipe
+    err = p.stderr.read().decode()
+    p.stderr.close()
+    assert p.wait(timeout=120) == 141
+    assert "Traceback" not in err and "BrokenPipeError" not in err
