@@ -58,7 +58,12 @@ no plane, -2 an outlier; :mod:`fhgraph.detection.tolerance`):
    found at 1 px holds matches whose parallax off it is measurable at a noise of 0.1-0.4 px (its
    relief, points near it): their homography terms made F 1.6x MAGSAC's Zhang distance on SIFT
    matches of the Corridor frames (median of 34 pairs; 0.81x with the cores, 0.72x with the loss
-   as well; ``benchmarks/results/raw_real.md``).
+   as well; ``benchmarks/results/raw_real.md``). So H_k is the homography of plane k's core: on
+   rendered flat planes 4x more accurate than the search's (median RMS transfer error 0.030 ->
+   0.007 px over 132 planes), but where the search merged planes (parallax below its tolerance) the
+   matches of the other pieces keep label k and miss H_k: 4.4% of the plane-labelled SIFT matches
+   of 34 Corridor pairs fail their plane's search bound under the returned H_k, up to 76 px
+   (AdelaideRMF-H: 1.8%, up to 14 px); ``result.residuals`` shows them.
 7. The matches on no plane of the last refinement (step 6 with "auto", else step 5; also
    ``planes=False``) are tested leave-one-out (:func:`fhgraph.uncertainty.deletion_statistics`: a
    match's residual under the estimate refitted without it, against that residual's covariance, above
