@@ -14,7 +14,9 @@ the plane each pixel of view 1 shows. Per scene, side by side on the same matche
   at least half of its matches from it (as ``bench_images.py``);
 * time: ``fhgraph.match`` + ``estimate`` against OpenCV's SIFT + ratio test + MAGSAC
   (``bench_images.opencv_pipeline``), wall clock in-process, one run each, after one untimed
-  scene.
+  scene;
+* covariance: NEES of the default estimate's F and e2 against the cameras' (``nees``): photos whose
+  errors are those of real feature detection, with an exact truth.
 
 A second, harder family (seeds 100 on, nothing tuned on it either): camera 2 turned by up to +-0.2 rad
 per angle, baselines 0.1-1.0, and a free-standing textured panel (1.6 x 1.6 units, 3.5-4.5 units
@@ -73,6 +75,24 @@ def room(rng, size: int = SIZE, harder: bool = False):
     return render_planes(rng, planes, P1, P2, size)
 
 
+def nees(r, F_true) -> dict:
+    """NEES of the default estimate's F (7 degrees of freedom: vec(F) of unit norm and the sign of
+    ``r.F``, against the rank-7 ``covariance_F()``, pseudo-inverse) and of its epipole e2 (2: the
+    tangent of ``gtsam.Unit3(r.e2)`` against ``covariance_e2(homogeneous=True)``), the cameras' F as
+    truth: chi2_7 and chi2_2 for an honest covariance."""
+    import gtsam
+
+    Fe, Ft = r.F / np.linalg.norm(r.F), F_true / np.linalg.norm(F_true)
+    Ft = Ft if np.sum(Fe * Ft) >= 0 else -Ft
+    d = (Ft - Fe).ravel()
+    out = {"nees_F": float(d @ np.linalg.pinv(r.covariance_F(), rcond=1e-10) @ d)}
+    et = np.linalg.svd(F_true.T)[2][-1]
+    et = et if et @ r.e2 >= 0 else -et
+    v = gtsam.Unit3(r.e2).basis().T @ et
+    out["nees_e2"] = float(v @ np.linalg.solve(r.covariance_e2(homogeneous=True), v))
+    return out
+
+
 def one(seed: int, harder: bool = False) -> dict:
     sc = room(np.random.default_rng(seed), harder=harder)
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,7 +112,7 @@ def one(seed: int, harder: bool = False) -> dict:
     px = np.clip(np.rint(m.x1).astype(int), 0, SIZE - 1)
     gt = sc.plane_map[px[:, 1], px[:, 0]]
     out = {"seed": seed, "family": "harder" if harder else "rooms", "matches": int(len(m.x1)), "z_default": z(r.F), "z_estimate": z(re.F), "z_magsac": z(magsac),
-           "t_ours": t_ours, "t_cv": t_cv, "status": str(r.status)}
+           "t_ours": t_ours, "t_cv": t_cv, "status": str(r.status), **nees(r, sc.F)}
     for name, res in (("default", r), ("estimate", re)):
         big, hit = found_planes(gt, res.labels, list(res.H))
         out[f"big_{name}"], out[f"hit_{name}"], out[f"planes_{name}"] = len(big), len(hit), len(res.H)
@@ -116,6 +136,12 @@ def table(rows) -> list:
               f"{sum(w[f'hit_{name}'] for w in rows)} of {sum(w[f'big_{name}'] for w in rows)}."]
     tr = np.array([w["t_ours"] / w["t_cv"] for w in rows])
     L.append(f"- time (default) / OpenCV: median {np.median(tr):.2f}, max {tr.max():.2f}.")
+    if all("nees_F" in w for w in rows):
+        f, e = np.array([w["nees_F"] for w in rows]), np.array([w["nees_e2"] for w in rows])
+        L.append(f"- covariance of the default estimate against the cameras' F: NEES of F median {np.median(f):.2f}, "
+                 f"mean {f.mean():.2f} (chi2_7: 6.35, 7), above the 99% bound (18.48) on {int(np.sum(f > 18.48))} of "
+                 f"{len(f)}; of e2 median {np.median(e):.2f}, mean {e.mean():.2f} (chi2_2: 1.39, 2), above 9.21 on "
+                 f"{int(np.sum(e > 9.21))}.")
     return L
 
 
