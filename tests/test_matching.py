@@ -176,3 +176,16 @@ def test_keypoints_are_where_the_pixels_are_under_a_half_turn(plane_pair, detect
         assert np.abs(np.median(d[good], axis=0)).max() < 0.01
     else:  # integer positions of the levels: the same positions, exactly, on both sides
         assert np.quantile(np.abs(d[good]), 0.9) < 1e-6
+
+
+def test_the_half_turn_holds_through_max_size(plane_pair):
+    """The keypoint correction composes with the shrink of max_size: photos twice the size, matched at
+    half of it, still give x2 = (W-1, H-1) - x1 for an exact half turn, in full-resolution pixels."""
+    a = cv2.resize(plane_pair[0], (2 * SIZE, 2 * SIZE - 80), interpolation=cv2.INTER_CUBIC)
+    b = np.ascontiguousarray(a[::-1, ::-1])
+    m = fhgraph.match(a, b, max_size=SIZE, max_features=N_FEATURES)
+    h, w = a.shape
+    d = m.x1 + m.x2 - np.array([w - 1.0, h - 1.0])
+    good = np.linalg.norm(d, axis=1) < 4.0
+    assert len(m.x1) > 300 and good.mean() > 0.9
+    assert np.abs(np.median(d[good], axis=0)).max() < 0.02
