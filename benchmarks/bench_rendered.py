@@ -15,8 +15,9 @@ the plane each pixel of view 1 shows. Per scene, side by side on the same matche
 * time: ``fhgraph.match`` + ``estimate`` against OpenCV's SIFT + ratio test + MAGSAC
   (``bench_images.opencv_pipeline``), wall clock in-process, one run each, after one untimed
   scene;
-* covariance: NEES of the default estimate's F and e2 against the cameras' (``nees``): photos whose
-  errors are those of real feature detection, with an exact truth.
+* covariance: NEES of the default estimate's F and e2 against the cameras' (``nees``), and of the
+  pose estimated with the cameras' K (``pose_nees``): photos whose errors are those of real feature
+  detection, with an exact truth.
 
 A second, harder family (seeds 100 on, nothing tuned on it either): camera 2 turned by up to +-0.2 rad
 per angle, baselines 0.1-1.0, and a free-standing textured panel (1.6 x 1.6 units, 3.5-4.5 units
@@ -93,6 +94,23 @@ def nees(r, F_true) -> dict:
     return out
 
 
+def pose_nees(m, sc) -> dict:
+    """The calibrated estimate from the same matches (``estimate(x1, x2, None, K=K)``, K from the
+    cameras): NEES of its pose (5 degrees of freedom: ``Rot3`` and ``Unit3`` local coordinates of the
+    cameras' pose at the estimate, against ``covariance_pose()``) and its rotation error in degrees."""
+    import gtsam
+
+    from fhgraph.geometry import essential as ess
+
+    K = ess.intrinsics_from_camera(sc.P[0])[0]
+    rk = fhgraph.estimate(m.x1, m.x2, None, K=K)
+    Rt, tt, _ = ess.relative_pose(*sc.P)
+    e = np.concatenate([gtsam.Rot3(rk.R).localCoordinates(gtsam.Rot3(Rt)),
+                        gtsam.Unit3(rk.t).localCoordinates(gtsam.Unit3(tt))])
+    return {"nees_pose": float(e @ np.linalg.solve(rk.covariance_pose(), e)),
+            "rotation_deg": float(np.degrees(np.linalg.norm(e[:3])))}
+
+
 def one(seed: int, harder: bool = False) -> dict:
     sc = room(np.random.default_rng(seed), harder=harder)
     with tempfile.TemporaryDirectory() as tmp:
@@ -112,7 +130,7 @@ def one(seed: int, harder: bool = False) -> dict:
     px = np.clip(np.rint(m.x1).astype(int), 0, SIZE - 1)
     gt = sc.plane_map[px[:, 1], px[:, 0]]
     out = {"seed": seed, "family": "harder" if harder else "rooms", "matches": int(len(m.x1)), "z_default": z(r.F), "z_estimate": z(re.F), "z_magsac": z(magsac),
-           "t_ours": t_ours, "t_cv": t_cv, "status": str(r.status), **nees(r, sc.F)}
+           "t_ours": t_ours, "t_cv": t_cv, "status": str(r.status), **nees(r, sc.F), **pose_nees(m, sc)}
     for name, res in (("default", r), ("estimate", re)):
         big, hit = found_planes(gt, res.labels, list(res.H))
         out[f"big_{name}"], out[f"hit_{name}"], out[f"planes_{name}"] = len(big), len(hit), len(res.H)
@@ -142,6 +160,11 @@ def table(rows) -> list:
                  f"mean {f.mean():.2f} (chi2_7: 6.35, 7), above the 99% bound (18.48) on {int(np.sum(f > 18.48))} of "
                  f"{len(f)}; of e2 median {np.median(e):.2f}, mean {e.mean():.2f} (chi2_2: 1.39, 2), above 9.21 on "
                  f"{int(np.sum(e > 9.21))}.")
+    if all("nees_pose" in w for w in rows):
+        q = np.array([w["nees_pose"] for w in rows])
+        L.append(f"- with K (`estimate(x1, x2, None, K=K)`): rotation error median "
+                 f"{np.median([w['rotation_deg'] for w in rows]):.4f} deg; NEES of the pose median {np.median(q):.2f}, "
+                 f"mean {q.mean():.2f} (chi2_5: 4.35, 5), above the 99% bound (15.09) on {int(np.sum(q > 15.09))} of {len(q)}.")
     return L
 
 
