@@ -46,6 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import fhgraph  # noqa: E402
 from bench_images import found_planes, opencv_pipeline  # noqa: E402
+from fhgraph.geometry import left_null_vector  # noqa: E402
 from fhgraph.metrics import zhang_distance  # noqa: E402
 from rendering import SIZE, camera, render_planes, rotation  # noqa: E402
 
@@ -87,7 +88,7 @@ def nees(r, F_true) -> dict:
     Ft = Ft if np.sum(Fe * Ft) >= 0 else -Ft
     d = (Ft - Fe).ravel()
     out = {"nees_F": float(d @ np.linalg.pinv(r.covariance_F(), rcond=1e-10) @ d)}
-    et = np.linalg.svd(F_true.T)[2][-1]
+    et = left_null_vector(F_true)
     et = et if et @ r.e2 >= 0 else -et
     v = gtsam.Unit3(r.e2).basis().T @ et
     out["nees_e2"] = float(v @ np.linalg.solve(r.covariance_e2(homogeneous=True), v))

@@ -116,9 +116,10 @@ def _orb_points(kps, shape, factor: float) -> np.ndarray:
     """ORB keypoints in the pixels of the image. ORB finds a keypoint at integer pixel i of pyramid
     level L, an image of round(W / f^L) x round(H / f^L) pixels resized from the one above with
     pixel centres aligned, and reports it at i f^L. Pixel i of that level is at (i + 0.5) W / W_L -
-    0.5 of the image (the centre-aligned maps of the levels compose to that), up to 0.6 px from i f^L
-    (0.1 px at level 1, 0.62 at level 3 of a 512-pixel image; those positions are inconsistent under
-    a 180-degree turn of the image, these are not)."""
+    0.5 of the image (the centre-aligned maps of the levels compose to that map of
+    :func:`_full_resolution`), up to 0.6 px from i f^L (0.1 px at level 1, 0.62 at level 3 of a
+    512-pixel image; those positions are inconsistent under a 180-degree turn of the image, these
+    are not)."""
     n = len(kps)
     pts = np.array([k.pt for k in kps], dtype=np.float64).reshape(n, 2)
     level = np.array([k.octave for k in kps], dtype=np.int64)
@@ -126,8 +127,7 @@ def _orb_points(kps, shape, factor: float) -> np.ndarray:
     for L in np.unique(level[level > 0]):
         s = level == L
         scale = float(factor) ** int(L)
-        size = np.array([max(1, round(w / scale)), max(1, round(h / scale))], dtype=np.float64)
-        pts[s] = (np.rint(pts[s] / scale) + 0.5) * (np.array([w, h]) / size) - 0.5
+        pts[s] = _full_resolution(np.rint(pts[s] / scale), max(1, round(w / scale)) / w, max(1, round(h / scale)) / h)
     return pts
 
 
