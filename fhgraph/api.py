@@ -149,8 +149,11 @@ AUTO_PLANE_SIGMA = 1.0
 #: without a robust loss of the caller, the refinements at the measured noise (planes=False, and step 6
 #: with "auto") use RobustLoss("cauchy", NOISE_CAUCHY * sigma)
 NOISE_CAUCHY = 2.0
-#: ... with this IRLS tolerance in the last refinement of "auto" (weights settled to 0.01: the F of
-#: 1e-6 at 9% of the time instead of 25% over the estimate without the loss, AdelaideRMF-H)
+#: ... with this IRLS tolerance (weights settled to 0.01). In the last refinement of "auto": the F of 1e-6
+#: at 9% of the time instead of 25% over the estimate without the loss, AdelaideRMF-H. With planes=False
+#: (synthetic scenes of benchmarks/bench_raw.py, 30 seeds at 30 / 50 / 70% wrong matches): the F's error
+#: (18), paired geometric mean 0.01 / 1e-6, 0.999 / 1.001 / 1.003, in 10-16% less time (10-20 IRLS
+#: rounds of a Cauchy loss to 1e-6, 2-4 to 0.01)
 NOISE_CAUCHY_TOLERANCE = 1e-2
 #: the planar test (_no_parallax) calls parallax significant below this share of the detection's max_nfa: a
 #: planar scene or a pure rotation called 3D gets an F fitted to wrong matches with no sign of it, a 3D
@@ -371,7 +374,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
                                    options=options, priors=priors, robust=robust, relief=0.0, calib=calib,
                                    t_H=t_H, plane=False)
         if robust is None and method != "linear":  # a wrong match near its epipolar line pulls least squares
-            robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma)
+            robust = RobustLoss("cauchy", NOISE_CAUCHY * sigma, tolerance=NOISE_CAUCHY_TOLERANCE)
         off = np.full(int(inl.sum()), -1)
         r = estimate_labelled(x1[inl], x2[inl], off, method=method, sigma=sigma,
                               parameterization=parameterization, options=options, priors=priors, robust=robust,
@@ -582,14 +585,26 @@ def _drop_influential(r, x1, x2, labels, level, *, method, sigma, parameterizati
     return r, keep
 
 
+#: planes=False looks for one homography that holds at least this share of the F inliers: OpenCV's RANSAC
+#: gets the iterations that find one with confidence 0.999 (457; it stops sooner when a larger share
+#: shows). One that holds less leaves most of the inliers off it, where they show parallax: the scene is
+#: not one homography, whichever plane is returned. (With OpenCV's 2000 the search took a quarter of
+#: planes=False's time at 500 matches, 30% of them wrong, 3 planes of 88: 20 of 85 ms in a profiled run;
+#: 4 ms with these.)
+DOMINANT_SHARE = 0.35
+_DOMINANT_ITERATIONS = math.ceil(math.log(1.0 - 0.999) / math.log(1.0 - DOMINANT_SHARE**4))
+
+
 def _dominant_homography(x1, x2, inl, t_H):
     """The matches (all N) within the homography test t_H (pixels^2) of the homography of most of the
-    F inliers ``inl`` (OpenCV RANSAC, refitted by DLT on its inliers), or None."""
+    F inliers ``inl`` (OpenCV RANSAC for a homography holding DOMINANT_SHARE of them or more, refitted by
+    DLT on its inliers), or None."""
     import cv2
 
     if inl.sum() < 8:
         return None
-    H, _ = cv2.findHomography(x1[inl], x2[inl], cv2.RANSAC, float(np.sqrt(t_H)), maxIters=2000, confidence=0.999)
+    H, _ = cv2.findHomography(x1[inl], x2[inl], cv2.RANSAC, float(np.sqrt(t_H)), maxIters=_DOMINANT_ITERATIONS,
+                              confidence=0.999)
     if H is None:
         return None
     on = inl & (sampson_H(H, x1, x2) < t_H)

@@ -194,3 +194,22 @@ def test_wrong_matches_on_the_lines_of_one_epipole_do_not_make_a_rotation_3d(mon
     assert r.status == Status.HOMOGRAPHY_ONLY and r.inliers[:150].all() and not r.inliers[150:].any()
     monkeypatch.setattr(fhgraph.api, "PARALLAX_NFA_SHARE", 1.0)
     assert fhgraph.estimate(x1, x2, None, rng=0).F is not None
+
+
+def test_parallax_test_sampson_errors_are_those_of_f_from_its_epipole():
+    """The parallax test scores each sampled epipole e by the Sampson errors (14) of F = [e]x H, from
+    coefficients linear in e: they equal fhgraph.geometry.sampson_F of that F, for epipoles finite and
+    at infinity."""
+    from fhgraph.detection.parallax import _coefficients, _sampson
+    from fhgraph.geometry import sampson_F
+
+    rng = np.random.default_rng(3)
+    x1, x2 = rng.uniform(0, 640, (50, 2)), rng.uniform(0, 480, (50, 2))
+    H = np.array([[1.1, 0.05, 12.0], [-0.03, 0.97, -7.0], [2e-4, -1e-4, 1.0]])
+    E = np.vstack([rng.normal(size=(6, 3)) * [300.0, 300.0, 1.0], [[1.0, 0.3, 0.0]]])
+    X1, X2 = np.column_stack([x1, np.ones(50)]), np.column_stack([x2, np.ones(50)])
+    S = _sampson(E, _coefficients(H, X1 @ H.T, X2))
+    for e, s in zip(E, S):
+        ex = np.array([[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]])
+        ref = sampson_F(ex @ H, x1, x2)
+        np.testing.assert_allclose(s, ref, rtol=1e-9, atol=1e-12 * ref.max())

@@ -30,14 +30,31 @@ __all__ = ["parallax_log10_nfa"]
 _CHUNK = 64
 
 
-def _sampson(E: np.ndarray, H: np.ndarray, HX1: np.ndarray, X2: np.ndarray) -> np.ndarray:
-    """(K, n) Sampson errors (14) of the matches under F_k = [e_k]x H for the (K, 3) epipoles E:
-    F x1 = e x (H x1) and F^T x2 = -H^T (e x x2)."""
-    l2 = np.cross(E[:, None, :], HX1[None, :, :])  # (K, n, 3): epipolar lines in image 2
-    l1 = -np.cross(E[:, None, :], X2[None, :, :]) @ H  # (K, n, 3): F^T x2, as rows
-    num = np.einsum("kna,na->kn", l2, X2) ** 2
-    den = l2[..., 0] ** 2 + l2[..., 1] ** 2 + l1[..., 0] ** 2 + l1[..., 1] ** 2
-    return num / np.maximum(den, 1e-300)
+def _coefficients(H: np.ndarray, HX1: np.ndarray, X2: np.ndarray) -> np.ndarray:
+    """(5, n, 3): for an epipole e, the Sampson error (14) of match i under F = [e]x H is
+    (e . c0_i)^2 / sum_{j=1..4} (e . cj_i)^2, every term linear in e: c0 gives x2^T F x1 =
+    e . (H x1 x x2) (a triple product), c1 and c2 the first two coordinates of F x1 = e x H x1, c3 and
+    c4 those of F^T x2 = -H^T (e x x2). HX1 (n, 3) = the rows H x1, X2 (n, 3) homogeneous, last
+    coordinate 1. (K hypotheses then cost five (K, 3) x (3, n) products instead of (K, n, 3) cross
+    products.)"""
+    h1, h2, h3 = HX1[:, 0], HX1[:, 1], HX1[:, 2]
+    u, v = X2[:, 0], X2[:, 1]
+    z = np.zeros_like(u)
+    c = np.empty((5, len(u), 3))
+    c[0] = np.cross(HX1, X2)
+    c[1] = np.column_stack([z, h3, -h2])  # (e x HX1)_x = e_y h3 - e_z h2
+    c[2] = np.column_stack([-h3, z, h1])  # (e x HX1)_y = e_z h1 - e_x h3
+    # e x x2 = (e_y - e_z v, e_z u - e_x, e_x v - e_y u); column j of -(e x x2)^T H:
+    for j in (0, 1):
+        c[3 + j] = -np.column_stack([-H[1, j] + v * H[2, j], H[0, j] - u * H[2, j], -v * H[0, j] + u * H[1, j]])
+    return c
+
+
+def _sampson(E: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """(K, n) Sampson errors (14) of the matches under F_k = [e_k]x H for the (K, 3) epipoles E, from
+    the :func:`_coefficients` C of H and the matches: F x1 = e x (H x1) and F^T x2 = -H^T (e x x2)."""
+    num, a, b, c, d = (E @ C[i].T for i in range(5))
+    return num * num / np.maximum(a * a + b * b + c * c + d * d, 1e-300)
 
 
 def parallax_log10_nfa(H: np.ndarray, x1: np.ndarray, x2: np.ndarray, t_F: float, rng, hypotheses: int = 500,
@@ -69,13 +86,14 @@ def parallax_log10_nfa(H: np.ndarray, x1: np.ndarray, x2: np.ndarray, t_F: float
     if len(E) == 0:
         return math.inf, np.zeros(n, bool)
     best_count, best_e = -1, None
-    for a in range(0, len(E), _CHUNK):  # chunks of hypotheses bound the memory (K x n x 3)
-        S = _sampson(E[a:a + _CHUNK], H, HX1, X2)
+    C = _coefficients(H, HX1, X2)
+    for a in range(0, len(E), _CHUNK):  # chunks of hypotheses bound the memory (5 K x n)
+        S = _sampson(E[a:a + _CHUNK], C)
         counts = (S < t_F).sum(axis=1)
         b = int(np.argmax(counts))
         if counts[b] > best_count:
             best_count, best_e = int(counts[b]), E[a + b]
-    S = _sampson(best_e[None], H, HX1, X2)[0]
+    S = _sampson(best_e[None], C)[0]
     inl = S < t_F
     k = int(inl.sum())
     band = int(((S >= t_F) & (S < CHANCE_BAND**2 * t_F)).sum())
