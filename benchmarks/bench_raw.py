@@ -9,8 +9,9 @@ default sigma, and the F against OpenCV MAGSAC++ (issues 14 and 15).
    re-assignment (energy_assignment, assignment_scores, plane_tolerances, neighbour_graph); "other"
    is the rest. Mean per scene over ``--runs`` runs (rng = run).
 2. **500 matches**: synthetic scenes of 500 matches (3 planes and off-plane points, 30% wrong matches
-   uniform in the image), median time of ``estimate(None)`` over 8 scenes, and of ``estimate`` with
-   the true labels (the labelled path) on the same correct matches.
+   uniform in the image), median time of ``estimate(None)`` over 8 scenes, of ``estimate`` with
+   the true labels (the labelled path) on the same correct matches, of ``estimate(None,
+   planes=False)`` (F alone) and of OpenCV's MAGSAC++ F on the same matches.
 3. **Max-flow backends**: every AdelaideRMF-H scene and the 8 synthetic scenes of 2 with the alpha-expansion moves cut by PyMaxflow
    (Boykov-Kolmogorov, the default) and by scipy's ``maximum_flow`` (Dinic): labels and F compared
    exactly; total time of each.
@@ -133,7 +134,7 @@ def contaminated(seed, wrong, n_good=200, sigma=1.0):
 
 
 def five_hundred(seeds=8):
-    auto_w, auto_c, lab_c = [], [], []
+    auto_w, auto_c, lab_c, f_c, cv_c = [], [], [], [], []
     for seed in range(seeds):
         sc, x1, x2 = contaminated(seed, 0.3, n_good=350)
         w, c = time.perf_counter(), time.process_time()
@@ -143,9 +144,17 @@ def five_hundred(seeds=8):
         c = time.process_time()
         fhgraph.estimate(sc.x1, sc.x2, sc.labels)
         lab_c.append(time.process_time() - c)
+        c = time.process_time()
+        fhgraph.estimate(x1, x2, None, planes=False)
+        f_c.append(time.process_time() - c)
+        c = time.process_time()
+        cv2.findFundamentalMat(x1, x2, cv2.USAC_MAGSAC, 1.0, 0.999, 10000)
+        cv_c.append(time.process_time() - c)
     return {"n": int(len(x1)), "auto_median_wall_ms": 1e3 * float(np.median(auto_w)),
             "auto_median_cpu_ms": 1e3 * float(np.median(auto_c)),
-            "labelled_median_cpu_ms": 1e3 * float(np.median(lab_c)), "seeds": seeds}
+            "labelled_median_cpu_ms": 1e3 * float(np.median(lab_c)),
+            "planes_false_median_cpu_ms": 1e3 * float(np.median(f_c)),
+            "magsac_median_cpu_ms": 1e3 * float(np.median(cv_c)), "seeds": seeds}
 
 
 def backends(data, seeds=8):
@@ -265,7 +274,9 @@ def markdown(res) -> str:
     L += [f"## 2. {f['n']} matches (30% wrong), median of {f['seeds']} scenes", "",
           f"`estimate(None)`: **{f['auto_median_cpu_ms']:.1f} ms CPU** ({f['auto_median_wall_ms']:.1f} ms wall); "
           f"target 100 ms. Labelled path (`estimate` with the true labels, correct matches): "
-          f"{f['labelled_median_cpu_ms']:.1f} ms CPU.", ""]
+          f"{f['labelled_median_cpu_ms']:.1f} ms CPU. F alone (`estimate(None, planes=False)`): "
+          f"{f['planes_false_median_cpu_ms']:.1f} ms CPU; OpenCV's `findFundamentalMat(USAC_MAGSAC)` (1 px, 0.999, "
+          f"10000) on the same matches: {f['magsac_median_cpu_ms']:.1f} ms CPU.", ""]
     if res.get("backends"):
         b = res["backends"]
         L += ["## 3. Max-flow backends of the alpha-expansion moves", "",
