@@ -7,7 +7,8 @@ import numbers
 import numpy as np
 
 __all__ = ["as_rng", "check_points", "check_pair", "check_labels", "check_sigma", "check_choice", "check_int",
-           "check_matrix3", "check_intrinsics", "check_probability", "plain"]
+           "check_matrix3", "check_intrinsics", "check_probability", "check_noise_scale", "span", "plain",
+           "MIN_SPAN_SIGMAS"]
 
 
 def plain(value):
@@ -118,6 +119,31 @@ def check_sigma(sigma, name: str = "sigma", allow_estimate: bool = False):
     if not np.isfinite(s) or s <= 0:
         raise ValueError(f"{name}: expected a positive finite number of pixels, got {plain(sigma)!r}")
     return s
+
+
+#: matches must span at least this many sigma (the larger side of their bounding box, in the view where it
+#: is larger): pixel noise on normalized or metric coordinates fails it (see :func:`check_noise_scale`)
+MIN_SPAN_SIGMAS = 16.0
+
+
+def span(x1, x2) -> float:
+    """The larger side of the bounding box of the (N, 2) matches x1, x2, in the view where it is larger."""
+    return float(max(np.ptp(x1, axis=0).max(), np.ptp(x2, axis=0).max()))
+
+
+def check_noise_scale(x1, x2, sigma: float, name: str = "sigma", what: str = "", points: str = "x1, x2") -> None:
+    """ValueError naming ``name`` when the matches span fewer than MIN_SPAN_SIGMAS sigma in both views:
+    a noise level in pixels (1 px by default) on normalized or metric coordinates, where the degeneracy
+    tests at the noise call every plane collinear and the covariances are in the wrong units. Real pixel
+    matches span hundreds of pixels; normalized coordinates span up to 2 tan(FOV / 2), below 16 for any
+    field of view under 166 degrees. ``what``: how sigma was chosen, ``points``: the points' argument
+    names, for the message."""
+    extent = span(x1, x2)
+    if 0 < extent < MIN_SPAN_SIGMAS * sigma:  # (every match at one point: degenerate, the caller's to say)
+        raise ValueError(f"{name}: {plain(sigma):.3g}{what} is more than 1/{MIN_SPAN_SIGMAS:g} of the extent of the "
+                         f"matches ({points} span at most {extent:.3g} units in either view): not pixel coordinates? "
+                         "Pass sigma as the noise level in their units (normalized coordinates of a camera of "
+                         "focal length f px: sigma = 1 / f)")
 
 
 def check_int(value, name: str, minimum: int) -> int:

@@ -214,7 +214,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
             cost / (N - 7) for F (on all points) and cost / (2 N_k - 8) for H_k; ``result.sigma`` is then
             the joint or F value. With labels=None, "estimate" measures the noise level before any
             threshold is set (:func:`fhgraph.detection.robust_sigma`) and uses it for everything:
-            the best F, but real planes that are not flat at that noise level split.
+            the best F, but real planes that are not flat at that noise level split. Coordinates
+            in other units (normalized, metric) need sigma in those units: matches that span fewer
+            than 16 sigma (``fhgraph._checks.MIN_SPAN_SIGMAS``; with labels=None and "auto" or
+            "estimate", fewer than 16 px) are refused with a ValueError.
         parameterization: "reduced" (eqs. 7, 9: 9 + 3n parameters) or "full" (eqs. 3, 4: 12 + 3n);
             only used by method="joint".
         initial: optional warm start: {"F": (3, 3), "H": {plane id: (3, 3)}} (either part may be
@@ -266,10 +269,21 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
         planes = bool(planes)
     else:
         raise TypeError(f"planes: expected True or False, got {type(planes).__name__}")
-    if isinstance(sigma, str) and sigma == "auto":
+    default_sigma = isinstance(sigma, str) and sigma == "auto"
+    if default_sigma:
         sigma = "auto" if labels is None else 1.0
     else:
         sigma = chk.check_sigma(sigma, allow_estimate=True)
+    if labels is None and sigma in ("auto", "estimate") and 0 < chk.span(x1, x2) < chk.MIN_SPAN_SIGMAS:
+        # its robust F probes at 2 and 8 px and ("auto") seeks planes at 1 px or more: on coordinates
+        # divided by 500, a synthetic scene gave no plane, a noise level 15x too high and F 24 px off, silently
+        raise ValueError(f"x1, x2: the matches span at most {chk.span(x1, x2):.3g} units in either view: not pixel "
+                         f"coordinates? labels=None with sigma={sigma!r} measures the noise from robust F "
+                         "probes at 2 and 8 px (and with 'auto' seeks planes and outliers at 1 px or more); pass "
+                         "pixel coordinates, or sigma as the noise level in the matches' units (normalized "
+                         "coordinates of a camera of focal length f px: sigma = 1 / f)")
+    if not isinstance(sigma, str):
+        chk.check_noise_scale(x1, x2, sigma, what=" (the default 'auto' with labels given)" if default_sigma else "")
     opts: SolverOptions = as_options(options)
     if K is not None and (K1 is not None or K2 is not None):
         raise ValueError("K, K1, K2: give K (both views) or K1 and K2, not both")

@@ -245,6 +245,7 @@ class ViewGraph:
         if i == j:
             raise ValueError(f"i, j: expected two different views, got {i} and {j}")
         x_i, x_j = chk.check_pair(x_i, x_j)
+        chk.check_noise_scale(x_i, x_j, self.sigma, what=" (the graph's sigma)", points="x_i, x_j")
         labels = chk.check_labels(labels, len(x_i))
         if np.any(labels == -2):
             raise ValueError("labels: -2 (outlier) is not accepted by add_pair; drop those matches first")

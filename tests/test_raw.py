@@ -388,3 +388,34 @@ def test_refit_F_keeps_a_refinement_that_lowers_the_msac_cost_though_one_inlier_
     np.testing.assert_allclose(out, F1)
     worse = F0 + 1e-3 * np.eye(3)[::-1]
     assert np.array_equal(refit_F(F0, x1, x2, t, opts, lambda a, b, F: worse), F0)
+
+
+@pytest.mark.parametrize("sigma", ["auto", "estimate"])
+def test_raw_matches_in_normalized_coordinates_are_refused_with_a_measured_sigma(sigma):
+    """labels=None measures the noise from probes in pixels (2 and 8 px) and, with "auto", seeks planes at
+    1 px or more: on normalized coordinates (pixels / 500) it gave no plane and an F 24 px off, silently.
+    Now a ValueError names x1, x2 and the way out (sigma in the matches' units), which works."""
+    sc, x1, x2, _ = contaminated(0)
+    with pytest.raises(ValueError, match=r"x1, x2: the matches span at most .* pass pixel coordinates, or sigma"):
+        fhgraph.estimate(x1 / 500, x2 / 500, None, sigma=sigma)
+    r = fhgraph.estimate(x1 / 500, x2 / 500, None, sigma=1 / 500)
+    pixels = fhgraph.estimate(x1, x2, None, sigma=1.0)
+    err = epipolar_error(r.F, sc.x1_true / 500, sc.x2_true / 500) * 500
+    assert len(r.H) == 3 and err < 1.5 * epipolar_error(pixels.F, sc.x1_true, sc.x2_true)
+
+
+def test_labelled_matches_in_normalized_coordinates_need_a_sigma_in_their_units():
+    """With labels the default sigma is 1 px; on coordinates that span 1 unit the collinearity test at
+    the noise called every plane degenerate (a DegenerateError about collinear points; ViewGraph's too).
+    Now a ValueError names sigma; with sigma in the matches' units the estimate is the pixel one scaled."""
+    sc = simulate(2, sigma=1.0, rng=1)
+    with pytest.raises(ValueError, match=r"sigma: 1 \(the default 'auto' with labels given\) is more than 1/16 of "
+                                         r"the extent of the matches \(x1, x2 span at most 0.9"):
+        fhgraph.estimate(sc.x1 / 500, sc.x2 / 500, sc.labels)
+    with pytest.raises(ValueError, match=r"sigma: 1 \(the graph's sigma\) is more .* \(x_i, x_j span"):
+        fhgraph.ViewGraph().add_pair(0, 1, sc.x1 / 500, sc.x2 / 500, sc.labels)
+    r = fhgraph.estimate(sc.x1 / 500, sc.x2 / 500, sc.labels, sigma=1 / 500)
+    pixels = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+    S = np.diag([500.0, 500.0, 1.0])  # pixels = S normalized
+    F = S.T @ pixels.F @ S
+    np.testing.assert_allclose(r.F / np.linalg.norm(r.F) * np.sign(np.vdot(r.F, F)), F / np.linalg.norm(F), atol=1e-8)
