@@ -323,7 +323,12 @@ def markdown(res) -> str:
           "plane tolerances were chosen on these scenes (single runs of: planes at c sigma for "
           "c = 3, 4; floors 0.75, 1, 1.5; with and without per-plane tolerance), so optimistic; the last "
           "refinement was chosen on the Corridor's SIFT matches and the sequences' corner tracks "
-          "(`benchmarks/results/images.md`), not on these.", ""]
+          "(`benchmarks/results/images.md`), not on these. The tolerance adds tau_k^2 to both components of a plane's homography residual (15). Adding it "
+          "along the epipolar direction only, as the relief model of the labelled path does (score a^2 / "
+          "sigma^2 + b^2 / (sigma^2 + tau_k^2), a and b the components across and along, tau_k from the median "
+          "b^2 of the plane's matches), was measured worse on 2026-12-20: 6.17% against 5.35% misclassified "
+          "(`bench_adelaide.py --quick`, 2 runs; johnsona 3% -> 8%, library 4% -> 8%, unihouse 3% -> 5%): a "
+          "tolerance tighter across the epipolar lines turns matches of the hand-labelled planes away.", ""]
     L += ["## 6. F on synthetic scenes: median epipolar error (18), px", "",
           "| wrong matches | estimate(None) | planes=False | OpenCV MAGSAC++ | true labels | estimate(None) / true |",
           "|---:|---:|---:|---:|---:|---:|"]
