@@ -85,6 +85,7 @@ repository root::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import dataclasses
 import inspect
@@ -96,6 +97,7 @@ import re
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -356,6 +358,16 @@ def diagnostics(scenes, data, sigma, runs, sigmas) -> dict:
             "oracle_planes_mean_by_sigma": floor}
 
 
+@contextlib.contextmanager
+def _published_copies():
+    """The data set holds 604 exact copies of matches (SIFT keypoints with several orientations at one
+    position), kept as published: the labelled estimates' warning about them is silenced here."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"x1, x2: \d+ of \d+ matches repeat another exactly",
+                                category=UserWarning)
+        yield
+
+
 def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache, estimate_cache=None, default_cache=None) -> dict:
     """Sampson distances of the hand-labelled inliers under each method's F (see the module docstring)."""
     import cv2
@@ -377,14 +389,16 @@ def f_accuracy(scenes, data, sigma, runs, headline_labels, auto_cache, estimate_
         on = lab > 0
         rows = {m: [] for m in methods}
         F_rob = robust_F(x1, x2, sigma)
-        F_ref = fhgraph.estimate(x1[on], x2[on], np.full(int(on.sum()), -1), method="separate").F
+        with _published_copies():
+            F_ref = fhgraph.estimate(x1[on], x2[on], np.full(int(on.sum()), -1), method="separate").F
         for r in range(runs):
             L = headline_labels[s][r]
             Fs = {"ours_robust": F_rob, "reference": F_ref}
             f_in = np.zeros(len(x1), bool) if F_rob is None else sampson_F(F_rob, x1, x2) < t_F
             for name, m in (("ours_joint", (L >= 0) | f_in), ("ours_joint_planes", L >= 0)):
                 try:
-                    Fs[name] = fhgraph.estimate(x1[m], x2[m], L[m], method="joint", sigma=sigma).F
+                    with _published_copies():
+                        Fs[name] = fhgraph.estimate(x1[m], x2[m], L[m], method="joint", sigma=sigma).F
                 except (ValueError, NotImplementedError) as e:  # DegenerateError is a ValueError
                     Fs[name] = None
                     failures[name].append(f"{s} run {r}: {type(e).__name__}: {e}")

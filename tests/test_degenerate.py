@@ -298,7 +298,8 @@ def repeated(sc, times=5):
 def test_repeated_matches_keep_the_noise_free_result_exact(method, parameterization):
     sc = simulate(2, sigma=0.0, rng=3)
     i = repeated(sc)
-    r = fhgraph.estimate(sc.x1[i], sc.x2[i], sc.labels[i], method=method, parameterization=parameterization)
+    with pytest.warns(UserWarning, match="10 of 70 matches repeat another exactly"):
+        r = fhgraph.estimate(sc.x1[i], sc.x2[i], sc.labels[i], method=method, parameterization=parameterization)
     assert_finite(r)
     assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 1e-8
     assert h_error(r, sc) < 1e-8
@@ -308,7 +309,8 @@ def test_repeated_matches_keep_the_noise_free_result_exact(method, parameterizat
 def test_repeated_matches_with_noise_give_finite_estimates(method, parameterization):
     sc = simulate(2, sigma=1.0, rng=3)
     i = repeated(sc)
-    r = fhgraph.estimate(sc.x1[i], sc.x2[i], sc.labels[i], method=method, parameterization=parameterization)
+    with pytest.warns(UserWarning, match="10 of 70 matches repeat another exactly"):
+        r = fhgraph.estimate(sc.x1[i], sc.x2[i], sc.labels[i], method=method, parameterization=parameterization)
     assert_finite(r)
     assert r.status in (Status.CONVERGED, Status.LINEAR)
     assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 3.0
@@ -319,8 +321,9 @@ def test_repeated_matches_with_noise_give_finite_estimates(method, parameterizat
 def test_duplicated_data_set_gives_the_same_estimate_and_twice_the_cost(method, parameterization, sigma):
     sc = simulate(2, sigma=sigma, rng=3)
     r0 = fhgraph.estimate(sc.x1, sc.x2, sc.labels, method=method, parameterization=parameterization)
-    r = fhgraph.estimate(np.r_[sc.x1, sc.x1], np.r_[sc.x2, sc.x2], np.r_[sc.labels, sc.labels], method=method,
-                         parameterization=parameterization)
+    with pytest.warns(UserWarning, match="60 of 120 matches repeat another exactly"):
+        r = fhgraph.estimate(np.r_[sc.x1, sc.x1], np.r_[sc.x2, sc.x2], np.r_[sc.labels, sc.labels], method=method,
+                             parameterization=parameterization)
     assert_finite(r)
     np.testing.assert_allclose(r.F, r0.F, atol=1e-8)
     for k in r0.H:

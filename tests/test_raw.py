@@ -419,3 +419,18 @@ def test_labelled_matches_in_normalized_coordinates_need_a_sigma_in_their_units(
     S = np.diag([500.0, 500.0, 1.0])  # pixels = S normalized
     F = S.T @ pixels.F @ S
     np.testing.assert_allclose(r.F / np.linalg.norm(r.F) * np.sign(np.vdot(r.F, F)), F / np.linalg.norm(F), atol=1e-8)
+
+
+def test_labelled_matches_repeated_exactly_are_warned_of():
+    """Every copy of a match counts as one more observation (the estimate weights it more, its
+    covariances are too small): with labels, a warning names the repeats; distinct matches raise none."""
+    sc = simulate(3, sigma=1.0, rng=0)
+    with pytest.warns(UserWarning, match=r"x1, x2: 12 of 92 matches repeat another exactly"):
+        fhgraph.estimate(np.vstack([sc.x1, sc.x1[:12]]), np.vstack([sc.x2, sc.x2[:12]]),
+                         np.r_[sc.labels, sc.labels[:12]])
+    with pytest.warns(UserWarning, match=r"x1, x2: 12 of 92 matches repeat another exactly"):  # -2: left out
+        fhgraph.estimate(np.vstack([sc.x1, sc.x1[:12], [[0.0, 0.0]]]), np.vstack([sc.x2, sc.x2[:12], [[9.0, 9.0]]]),
+                         np.r_[sc.labels, sc.labels[:12], -2])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fhgraph.estimate(sc.x1, sc.x2, sc.labels)
