@@ -16,7 +16,8 @@ examples on every pass (no example database; nothing written to the tree but the
 A failure is any exception other than the documented ones (ValueError, DegenerateError included,
 and TypeError from ``estimate``; CLIError from the readers), a warning (a file the readers leave
 open, ResourceWarning, included; but the documented GrossOutlierWarning of labelled matches far
-beyond the chi-square bound), a result with non-finite
+beyond the chi-square bound, and the warning of labelled matches repeated exactly, whose result is
+still checked), a result with non-finite
 F, H or residuals, a status outside :class:`fhgraph.Status`, or a covariance that is not finite,
 symmetric and positive semi-definite. The script writes ``benchmarks/results/fuzz.md``: what ran,
 how many examples per target, and the failures with a reproducing example.
@@ -93,6 +94,9 @@ def _run(target, fn, example, allowed=ALLOWED):
     counts[target] = counts.get(target, 0) + 1
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        # documented, and the result is still checked: labelled matches repeated exactly ("duplicated")
+        warnings.filterwarnings("ignore", message=r"x1, x2: \d+ of \d+ matches repeat another exactly",
+                                category=UserWarning)
         try:
             return fn()
         except allowed as exc:
