@@ -434,3 +434,17 @@ def test_labelled_matches_repeated_exactly_are_warned_of():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fhgraph.estimate(sc.x1, sc.x2, sc.labels)
+
+
+def test_copies_of_a_few_wrong_matches_do_not_collapse_the_noise_level():
+    """The planar check of the noise estimate fits one homography to the matches: copies of 4 matches
+    (both points repeated exactly) fit it exactly, and 6 wrong matches repeated 16 times among 500 took
+    the noise level to its 1e-3 px floor (F's error (18) 0.175 -> 0.411 px). It counts each distinct
+    match once: the noise level and F are those of the matches without the copies."""
+    sc, x1, x2, good = contaminated(0)
+    wrong = np.flatnonzero(~good)[:6]
+    X1, X2 = np.vstack([x1] + [x1[wrong]] * 15), np.vstack([x2] + [x2[wrong]] * 15)
+    s, s0 = robust_sigma(X1, X2), robust_sigma(x1, x2)
+    assert s == pytest.approx(s0, rel=0.05) and s > 0.5
+    r, r0 = fhgraph.estimate(X1, X2, None), fhgraph.estimate(x1, x2, None)
+    assert epipolar_error(r.F, sc.x1_true, sc.x2_true) < 1.2 * epipolar_error(r0.F, sc.x1_true, sc.x2_true)

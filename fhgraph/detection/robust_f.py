@@ -11,7 +11,7 @@ import numpy as np
 
 from ..geometry import normalize_matrix, sampson_F
 from .options import PlaneDetectionOptions
-from .subsample import stratified_subsample
+from .subsample import distinct_matches, stratified_subsample
 
 __all__ = ["ADAPTIVE_INLIER_RATIO", "refit_F", "robust_F"]
 
@@ -44,6 +44,9 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
     # OpenCV's USAC runs out of memory (bad_alloc) at about 50,000 matches and takes the process down
     # (segfault) at about 70,000: it only ever sees a stratified subsample; all matches are scored after
     sub = stratified_subsample(x1, opts.F_max_matches, np.random.default_rng(0))
+    # OpenCV scores each copy of a repeated match as one more inlier: copies of a few wrong matches
+    # gave their Fs a consensus of their own, so it sees every distinct match once
+    sub = sub[distinct_matches(x1[sub], x2[sub])]
     best, best_cost = None, np.inf
     for method in methods:
         if best is not None and opts.F_method == "adaptive" \

@@ -17,7 +17,7 @@ from ..geometry import sampson_F, sampson_H
 from ..options import as_options
 from .options import PlaneDetectionOptions
 from .robust_f import robust_F
-from .subsample import stratified_subsample
+from .subsample import distinct_matches, stratified_subsample
 from .thresholds import inlier_thresholds
 
 __all__ = ["assignment_scores", "robust_sigma"]
@@ -112,9 +112,13 @@ def _planar_scale(x1, x2, F, s_F, probe, level):
     99.73% bound of chi2_2 (S_H / sigma^2 ~ chi2_2 on the plane). The scene counts as planar when
     sigma_H <= 2.5 s_F (the homography's errors are noise, not parallax: low-parallax pairs of a
     sequence give 4-9x) and the homography explains 90% or more of the matches that F explains at
-    sigma_H."""
+    sigma_H. Each distinct match counts once here: copies of 4 matches (both points repeated exactly)
+    fit one homography exactly, and 6 wrong matches repeated 16 times among 500 made sigma_H, so the
+    noise level, the 1e-3 px floor."""
     import cv2
 
+    keep = distinct_matches(x1, x2)
+    x1, x2 = x1[keep], x2[keep]
     sub = stratified_subsample(x1, PlaneDetectionOptions().F_max_matches, np.random.default_rng(0))
     try:
         H, _ = cv2.findHomography(x1[sub].astype(np.float64), x2[sub].astype(np.float64), cv2.USAC_MAGSAC,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["stratified_subsample"]
+__all__ = ["distinct_matches", "stratified_subsample"]
 
 
 def stratified_subsample(x: np.ndarray, m: int, gen: np.random.Generator, cells: int = 32) -> np.ndarray:
@@ -33,3 +33,10 @@ def stratified_subsample(x: np.ndarray, m: int, gen: np.random.Generator, cells:
     rank = np.arange(n) - np.repeat(first, count)  # in cell order
     key = (rank + np.repeat(gen.random(len(first)), count)) / np.repeat(count, count)
     return np.sort(order[np.argpartition(key, m - 1)[:m]])
+
+
+def distinct_matches(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """Sorted indices of the first copy of every distinct match of (n, 2) x1, x2 (both points equal
+    make a copy): all of them when no match repeats."""
+    _, first = np.unique(np.column_stack([x1, x2]), axis=0, return_index=True)
+    return np.arange(len(x1)) if len(first) == len(x1) else np.sort(first)
