@@ -125,6 +125,7 @@ from .detection import (
 )
 from .detection.compatible import dlt_fit
 from .detection.parallax import parallax_log10_nfa
+from .detection.subsample import distinct_matches
 from .detection.thresholds import chi2_quantile
 from .front_end import refine_F, robust_sigma
 from .refine import METHODS, PARAMETERIZATIONS, cost_terms, estimate_homography, estimate_labelled
@@ -192,11 +193,13 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
         x1, x2: (N, 2) pixel coordinates in views 1 and 2 (OpenCV's (N, 1, 2) and float32 accepted);
             row i of one matches row i of the other. A match repeated exactly (both points) counts as
             often as it appears; with labels a warning says so (its covariances are then too small).
-            labels=None keeps the copies too: OpenCV's SIFT puts keypoints with different orientations
-            at one position, and AdelaideRMF-H holds 604 such copies in its 19 scenes; estimating each
-            distinct match once there gave F a better fit to the hand inliers (median Sampson distance
-            0.227 -> 0.208 px, mean over scenes) but 5.94% misclassified against 5.38% (5 runs), the
-            detection's settings having been chosen with the copies in.
+            labels=None keeps the copies too, except in OpenCV's robust F and the noise estimate's
+            planar check (copies of 4 wrong matches fit one homography exactly: the noise level fell to
+            its floor). OpenCV's SIFT puts keypoints with different orientations at one position, and
+            AdelaideRMF-H holds 604 such copies in its 19 scenes; estimating each distinct match once
+            throughout gave F a better fit to its hand inliers (median Sampson distance 0.227 -> 0.208
+            px, mean over scenes) but 5.94% misclassified against 5.38% (5 runs), the detection's
+            settings having been chosen with the copies in.
         labels: (N,) integers: k >= 0 = on plane k (ids need not be contiguous), -1 = a correct match on no
             known plane (epipolar term), -2 = an outlier (a wrong match: excluded from the estimate; the
             result then has ``inliers`` False there and residuals for every match). ``None``: find
@@ -323,7 +326,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
         r = _rotation_auto(r, x1, x2, labels, keep, calib) if r.F is None else _full_result(r, x1, x2, labels, keep)
     if robust is None:  # a robust loss is there for such matches
         _warn_gross_outliers(r, keep)
-    repeats = _repeated_matches(x1[keep], x2[keep])
+    repeats = int(keep.sum()) - len(distinct_matches(x1[keep], x2[keep]))
     if repeats:
         warnings.warn(f"x1, x2: {repeats} of {int(keep.sum())} matches repeat another exactly (both points): each "
                       "copy counts as one more observation, so the estimate weights them more and its "
@@ -687,11 +690,6 @@ def _one_homography(x1, x2, on, *, method, sigma, parameterization, options, pri
     r = estimate_labelled(x1[on], x2[on], labels[on], method=method, sigma=sigma, parameterization=parameterization,
                           options=options, priors=priors, robust=robust, relief=relief, **calib)
     return _rotation_auto(r, x1, x2, labels, on, calib) if r.F is None else _full_result(r, x1, x2, labels, on)
-
-
-def _repeated_matches(x1, x2) -> int:
-    """How many of the matches repeat an earlier one exactly (both points equal)."""
-    return len(x1) - len(np.unique(np.column_stack([x1, x2]), axis=0))
 
 
 def _full_result(r, x1, x2, labels, inliers):
