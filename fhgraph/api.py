@@ -215,7 +215,7 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
             "auto" (the default): 1.0 px with labels given; with labels=None measured from the matches,
             planes and outliers sought at max(sigma, 1 px), each plane re-assigned at its own tolerance
             sigma^2 + tau_k^2, F refined on the matches within the measured noise (AdelaideRMF-H, one
-            run: 5.31% misclassified against 5.27% at sigma 1 and 20.58% with "estimate",
+            run: 5.32% misclassified against 5.19% at sigma 1 and 21.26% with "estimate",
             ``benchmarks/results/raw.md``; 5 runs, ``adelaide.md``: 5.42%, and the median Sampson
             distance of the hand inliers 0.211 px against 0.250 at sigma 1, 0.210 with "estimate"
             and MAGSAC's 0.273); or "estimate": the a posteriori sigma^2 = final_cost / dof
