@@ -438,9 +438,10 @@ def test_labelled_matches_repeated_exactly_are_warned_of():
 
 def test_copies_of_a_few_wrong_matches_do_not_collapse_the_noise_level():
     """The planar check of the noise estimate fits one homography to the matches: copies of 4 matches
-    (both points repeated exactly) fit it exactly, and 6 wrong matches repeated 16 times among 500 took
-    the noise level to its 1e-3 px floor (F's error (18) 0.175 -> 0.411 px). It counts each distinct
-    match once: the noise level and F are those of the matches without the copies."""
+    (both points repeated exactly) fit it exactly: 6 wrong matches repeated 16 times took the noise level
+    to its 1e-3 px floor (on the first 500-match scene of benchmarks/bench_raw.py F's error (18) went
+    0.175 -> 0.411 px). It counts each distinct match once: the noise level and F are about those of the
+    matches without the copies."""
     sc, x1, x2, good = contaminated(0)
     wrong = np.flatnonzero(~good)[:6]
     X1, X2 = np.vstack([x1] + [x1[wrong]] * 15), np.vstack([x2] + [x2[wrong]] * 15)
