@@ -14,6 +14,17 @@ def test_the_geometry_core_and_the_package_import_without_gtsam_or_opencv():
     subprocess.run([sys.executable, "-c", code], check=True, cwd=PACKAGE.parent)
 
 
+def test_estimates_do_not_load_scipy_stats():
+    """scipy.stats takes about 1 s to import (1.0 of the 1.24 s of fhgraph.refine's imports): the
+    estimates use closed-form chi-square quantiles and scipy.special's inverse F distribution instead,
+    which took `fhgraph images` from 2.2 to 1.5 s (the whole process)."""
+    code = ("import sys, fhgraph; from fhgraph.simulate import simulate; sc = simulate(3, sigma=1.0, rng=0); "
+            "fhgraph.estimate(sc.x1, sc.x2, None); r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, relief='estimate'); "
+            "r.covariance_F(); r.summary(); "
+            "bad = [m for m in sys.modules if m.startswith('scipy.stats')]; assert not bad, bad[:3]")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=PACKAGE.parent)
+
+
 def _imports():
     """Module -> the fhgraph modules it imports (relative imports, function-level ones included)."""
     mods = {}

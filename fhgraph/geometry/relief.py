@@ -170,9 +170,9 @@ class ReliefEstimate:
 
 @lru_cache(maxsize=4096)
 def _f_quantile(level: float, n1: int, n2: int) -> float:
-    from scipy.stats import f
+    from scipy.special import fdtri  # scipy.stats.f.ppf's own kernel, without the 1 s import of scipy.stats
 
-    return float(f.ppf(level, n1, n2))
+    return float(fdtri(n1, n2, level))
 
 
 def _median_abs(x: np.ndarray) -> float:
