@@ -213,3 +213,19 @@ def test_parallax_test_sampson_errors_are_those_of_f_from_its_epipole():
         ex = np.array([[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]])
         ref = sampson_F(ex @ H, x1, x2)
         np.testing.assert_allclose(s, ref, rtol=1e-9, atol=1e-12 * ref.max())
+
+
+def test_parallax_test_on_many_matches_ranks_on_a_subsample_and_scores_on_all(monkeypatch):
+    """Above SCORE_MATCHES matches the epipole hypotheses are ranked on a stratified subsample and the
+    best one is scored on every match: the same decision and nearly the same inliers as ranking on all."""
+    from fhgraph.detection import inlier_thresholds, parallax
+    from fhgraph.detection.parallax import parallax_log10_nfa
+
+    sc = simulate(1, sigma=0.5, points_per_plane=100, off_plane_points=6000, rng=2)
+    off = sc.labels < 0
+    t_F, _ = inlier_thresholds(0.5, 0.99)
+    nfa, inl = parallax_log10_nfa(sc.H[0], sc.x1[off], sc.x2[off], t_F, np.random.default_rng(0))
+    monkeypatch.setattr(parallax, "SCORE_MATCHES", 10**6)
+    nfa_all, inl_all = parallax_log10_nfa(sc.H[0], sc.x1[off], sc.x2[off], t_F, np.random.default_rng(0))
+    assert nfa <= 0 and nfa_all <= 0
+    assert inl.mean() > 0.95 and np.mean(inl == inl_all) > 0.99

@@ -24,10 +24,15 @@ import math
 import numpy as np
 
 from .ransac import CHANCE_BAND, log10_binomial_tail
+from .subsample import stratified_subsample
 
 __all__ = ["parallax_log10_nfa"]
 
 _CHUNK = 64
+#: the epipole hypotheses are ranked on at most this many matches: at 130,000 matches (planes=False, a
+#: third of them wrong) ranking 500 hypotheses on all the matches off the homography took 2.3 of the
+#: estimate's 4.1 s
+SCORE_MATCHES = 5000
 
 
 def _coefficients(H: np.ndarray, HX1: np.ndarray, X2: np.ndarray) -> np.ndarray:
@@ -87,8 +92,11 @@ def parallax_log10_nfa(H: np.ndarray, x1: np.ndarray, x2: np.ndarray, t_F: float
         return math.inf, np.zeros(n, bool)
     best_count, best_e = -1, None
     C = _coefficients(H, HX1, X2)
+    # the hypotheses are ranked on at most SCORE_MATCHES of the matches (a stratified subsample), the best
+    # one is scored on all of them
+    Cs = C if n <= SCORE_MATCHES else C[:, stratified_subsample(x1, SCORE_MATCHES, np.random.default_rng(0))]
     for a in range(0, len(E), _CHUNK):  # chunks of hypotheses bound the memory (5 K x n)
-        S = _sampson(E[a:a + _CHUNK], C)
+        S = _sampson(E[a:a + _CHUNK], Cs)
         counts = (S < t_F).sum(axis=1)
         b = int(np.argmax(counts))
         if counts[b] > best_count:
