@@ -201,7 +201,10 @@ OPTIONS = st.one_of(
 
 def assert_finite_result(r):
     assert isinstance(r, fhgraph.TwoViewResult)
-    assert np.all(np.isfinite(r.F)), r.F
+    if r.F is None:  # documented: one homography holds the matches (labels=None), or a pure rotation (K)
+        assert r.status in (fhgraph.Status.HOMOGRAPHY_ONLY, fhgraph.Status.ROTATION_ONLY), r.status
+    else:
+        assert np.all(np.isfinite(r.F)), r.F
     assert all(np.all(np.isfinite(H)) for H in r.H.values())
     assert np.isfinite(r.final_cost) and np.isfinite(r.initial_cost)
     assert np.all(np.isfinite(r.residuals))
