@@ -30,8 +30,8 @@ __all__ = ["parallax_log10_nfa"]
 
 _CHUNK = 64
 #: the epipole hypotheses are ranked on at most this many matches: at 130,000 matches (planes=False, a
-#: third of them wrong) ranking 500 hypotheses on all the matches off the homography took 2.3 of the
-#: estimate's 4.1 s
+#: third of them wrong) ranking 500 hypotheses on all the matches off the homography took about 2 s of
+#: the estimate's 3.9 (2.2 s with this bound, the same F and inliers)
 SCORE_MATCHES = 5000
 
 
