@@ -283,10 +283,11 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
         sigma = "auto" if labels is None else 1.0
     else:
         sigma = chk.check_sigma(sigma, allow_estimate=True)
-    if labels is None and sigma in ("auto", "estimate") and 0 < chk.span(x1, x2) < chk.MIN_SPAN_SIGMAS:
+    extent = chk.span(x1, x2)
+    if labels is None and sigma in ("auto", "estimate") and 0 < extent < chk.MIN_SPAN_SIGMAS:
         # its robust F probes at 2 and 8 px and ("auto") seeks planes at 1 px or more: on coordinates
         # divided by 500, a synthetic scene gave no plane, a noise level 15x too high and F 24 px off, silently
-        raise ValueError(f"x1, x2: the matches span at most {chk.span(x1, x2):.3g} units in either view: not pixel "
+        raise ValueError(f"x1, x2: the matches span at most {extent:.3g} units in either view: not pixel "
                          f"coordinates? labels=None with sigma={sigma!r} measures the noise from robust F "
                          "probes at 2 and 8 px (and with 'auto' seeks planes and outliers at 1 px or more); pass "
                          "pixel coordinates, or sigma as the noise level in the matches' units (normalized "

@@ -21,12 +21,12 @@ the planar ambiguity) around the same steps.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import _checks as chk
+from .detection.thresholds import chi2_quantile
 from .errors import DegenerateError
 from .geometry import dlt_homography, eight_point, left_null_vector, normalize_matrix, normalize_vector, sampson_F, \
     sampson_H
@@ -692,7 +692,7 @@ def _nearest_decomposition(H, R, t, K1, K2, x1, x2) -> np.ndarray:
 
 
 #: the rotation-only model must fit half of the matches within this bound of (15) over sigma^2 (chi2_2 at 99%)
-_ROTATION_FIT = -2.0 * math.log(1.0 - 0.99)  # chi2_2 is exponential with mean 2
+_ROTATION_FIT = chi2_quantile(0.99, 2)
 
 
 def _rotation_only(c: _Inputs, frame: Frame, K1n, K2n):

@@ -44,8 +44,9 @@ def robust_F(x1, x2, t_F: float, confidence: float, opts: PlaneDetectionOptions,
     # OpenCV's USAC runs out of memory (bad_alloc) at about 50,000 matches and takes the process down
     # (segfault) at about 70,000: it only ever sees a stratified subsample; all matches are scored after
     sub = stratified_subsample(x1, opts.F_max_matches, np.random.default_rng(0))
-    # OpenCV scores each copy of a repeated match as one more inlier: copies of a few wrong matches
-    # gave their Fs a consensus of their own, so it sees every distinct match once
+    # OpenCV would score each copy of a repeated match as one more inlier: it sees every distinct match
+    # once, as the noise estimate's planar check does (there copies collapsed the noise level; here the
+    # copies of 6 wrong matches of the test of that did not change the F)
     sub = sub[distinct_matches(x1[sub], x2[sub])]
     best, best_cost = None, np.inf
     for method in methods:
