@@ -14,15 +14,26 @@ def test_the_geometry_core_and_the_package_import_without_gtsam_or_opencv():
     subprocess.run([sys.executable, "-c", code], check=True, cwd=PACKAGE.parent)
 
 
-def test_estimates_do_not_load_scipy_stats():
-    """scipy.stats takes about 1 s to import (1.0 of the 1.24 s of fhgraph.refine's imports): the
-    estimates use closed-form chi-square quantiles and scipy.special's inverse F distribution instead,
-    which took `fhgraph images` from 2.2 to 1.5 s (the whole process)."""
+def test_estimates_and_the_cli_do_not_load_scipy():
+    """scipy is not a dependency: importing scipy.spatial took 0.39 s (half of the first
+    estimate(None) of a process), scipy.special 0.25 s, scipy.stats 1 s. The estimates use OpenCV's
+    kd-tree (fhgraph.detection.neighbours), closed-form chi-square quantiles and fhgraph.geometry.fdist's
+    F quantiles instead. The labelled estimate, the raw-match estimate, F alone, relief="estimate",
+    sigma="estimate", the covariances and the summary; then the whole `fhgraph images` CLI."""
     code = ("import sys, fhgraph; from fhgraph.simulate import simulate; sc = simulate(3, sigma=1.0, rng=0); "
-            "fhgraph.estimate(sc.x1, sc.x2, None); r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, relief='estimate'); "
+            "fhgraph.estimate(sc.x1, sc.x2, None); fhgraph.estimate(sc.x1, sc.x2, None, planes=False); "
+            "r = fhgraph.estimate(sc.x1, sc.x2, sc.labels, relief='estimate'); "
+            "fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma='estimate'); "
             "r.covariance_F(); r.summary(); "
-            "bad = [m for m in sys.modules if m.startswith('scipy.stats')]; assert not bad, bad[:3]")
+            "bad = [m for m in sys.modules if m.startswith('scipy')]; assert not bad, bad[:3]")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=PACKAGE.parent)
+    images = PACKAGE / "datasets" / "data" / "corridor" / "images"
+    code = ("import sys, runpy; sys.argv = ['fhgraph', 'images', sys.argv[1], sys.argv[2]]\n"
+            "try:\n    runpy.run_module('fhgraph.cli', run_name='__main__')\nexcept SystemExit as e:\n"
+            "    assert not e.code, e.code\n"
+            "bad = [m for m in sys.modules if m.startswith('scipy')]; assert not bad, bad[:3]")
+    subprocess.run([sys.executable, "-c", code, str(images / "bt.000.png"), str(images / "bt.004.png")], check=True,
+                   cwd=PACKAGE.parent, capture_output=True)
 
 
 def _imports():

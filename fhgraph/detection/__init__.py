@@ -1,4 +1,4 @@
-"""Plane detection from two-view matches: the robust front end (numpy, scipy, OpenCV; never GTSAM)."""
+"""Plane detection from two-view matches: the robust front end (numpy, OpenCV, PyMaxflow; never GTSAM)."""
 
 from .compatible import compatible_homography
 from .labelling import energy_assignment, neighbour_graph

@@ -36,6 +36,7 @@ from .. import _checks as chk
 from ..geometry import sampson_F, sampson_H
 from ..options import as_options
 from .compatible import compatible_batch, compatible_fit, dlt4_batch
+from .neighbours import nearest_neighbours
 from .options import PlaneDetectionOptions
 from .support import hypothesis_errors, spread
 from .thresholds import inlier_thresholds
@@ -64,14 +65,11 @@ def neighbour_graph(Z: np.ndarray, k: int, smoothness: float):
 
 
 def _neighbour_graph(Z, k, smoothness):
-    from scipy.spatial import cKDTree
-
     n = len(Z)
     k = min(int(k), n - 1)
     if k < 1 or smoothness == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
-    dist, nb = cKDTree(Z).query(Z, k + 1)  # the first neighbour is the point itself
-    dist, nb = dist[:, 1:], nb[:, 1:]
+    dist, nb = nearest_neighbours(Z, k)
     rho = float(np.median(dist[:, -1]))
     i = np.repeat(np.arange(n), k)
     j = nb.ravel()
@@ -156,7 +154,8 @@ def alpha_expansion(labels, alpha: int, D, ei, ej, w, backend: str = "bk") -> np
     the source side <=> x_i = 0. Both backends cut the same integer-capacity graph and return the
     nodes not reachable from the source in the residual graph (the smallest source side), so they
     give the same labels: "bk", PyMaxflow's Boykov-Kolmogorov max-flow (``maxflow``, made for these
-    graphs), or "scipy", ``scipy.sparse.csgraph.maximum_flow`` (Dinic; the reference, 5-6x slower).
+    graphs), or "scipy", ``scipy.sparse.csgraph.maximum_flow`` (Dinic; the reference, 5-6x slower;
+    scipy is not a dependency of fhgraph: install it for this backend).
     """
     return _expand(labels, alpha, D, ei, ej, w, backend)
 
@@ -189,8 +188,12 @@ def _expand(labels, alpha: int, D, ei, ej, w, backend: str, state=None) -> np.nd
 
 def _sink_side_scipy(a, pair, ei, ej, n):
     """The sink side (n,) bool of the minimum cut by scipy's maximum_flow (see :func:`alpha_expansion`)."""
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import breadth_first_order, maximum_flow
+    try:
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import breadth_first_order, maximum_flow
+    except ImportError as exc:
+        raise ImportError("backend='scipy' (the reference max-flow) needs scipy, which fhgraph does not install "
+                          "(pip install scipy, or fhgraph's [test] extra); the default backend 'bk' does not") from exc
 
     idx = np.arange(n)
     s, t = n, n + 1
@@ -328,14 +331,13 @@ _MAX_LOCAL = 30
 def _local_hypotheses(X1, x2n, F_ok, A, e2, Z, gen, m: int, k: int) -> np.ndarray:
     """Up to m homographies (K, 3, 3): each through a random epipolar inlier and 2 of its k nearest
     epipolar inliers in (x1, x2), compatible with F when A, e2 are given (else 4-point DLT)."""
-    from scipy.spatial import cKDTree
-
     idx = np.flatnonzero(F_ok)
     s = 3 if A is not None else 4
     k = min(k, len(idx) - 1)
     if m == 0 or k < s - 1:
         return np.zeros((0, 3, 3))
-    _, nb = cKDTree(Z[idx]).query(Z[idx], k + 1)
+    _, nb = nearest_neighbours(Z[idx], k)
+    nb = np.column_stack([np.arange(len(idx)), nb])  # column 0: the seed itself
     seeds = gen.integers(0, len(idx), m)
     pick = np.argsort(gen.random((m, k)), axis=1)[:, :s - 1] + 1  # column 0 is the seed itself
     samples = idx[np.column_stack([seeds, nb[seeds[:, None], pick]])]

@@ -1,8 +1,9 @@
 """The robust initial F of plane detection: OpenCV's USAC, then rounds of refinement on its inliers.
 
-OpenCV is called here for the initial F and in :mod:`fhgraph.detection.scale` for the planar-scene
-check; the rest of the detection package is numpy and scipy. The Sampson refinement of F belongs to
-the refinement layer (GTSAM), which this package never imports: it is passed in as ``refine_F``.
+OpenCV is called here for the initial F, in :mod:`fhgraph.detection.scale` for the planar-scene
+check and in :mod:`fhgraph.detection.neighbours` for the matches' nearest neighbours; the rest of the
+detection package is numpy and PyMaxflow. The Sampson refinement of F belongs to the refinement layer
+(GTSAM), which this package never imports: it is passed in as ``refine_F``.
 """
 
 from __future__ import annotations

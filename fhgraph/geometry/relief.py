@@ -56,10 +56,10 @@ components, and each plane's along variance is tested against it: F(n_k - 3, sum
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 
+from .fdist import f_quantile
 from .sampson import HomographyTerm
 
 __all__ = ["relief_directions", "plane_relief_parts", "relief_components", "relief_whitening",
@@ -168,13 +168,6 @@ class ReliefEstimate:
                 f"threshold={self.threshold:.4g}, kept={self.kept})")
 
 
-@lru_cache(maxsize=4096)
-def _f_quantile(level: float, n1: int, n2: int) -> float:
-    from scipy.special import fdtri  # scipy.stats.f.ppf's own kernel, without the 1 s import of scipy.stats
-
-    return float(fdtri(n1, n2, level))
-
-
 def _median_abs(x: np.ndarray) -> float:
     """np.median(np.abs(x)) (the same value) without its overhead on small arrays."""
     n = len(x)
@@ -203,7 +196,7 @@ def estimate_relief(r: np.ndarray, u: np.ndarray, level: float = 0.99, fitted: i
     sa2 = float(np.sum(a[keep] ** 2)) / n / _KEPT_VARIANCE
     sb2 = float(np.sum(b[keep] ** 2)) / (n - fitted) / _KEPT_VARIANCE
     stat = sb2 / sa2 if sa2 > 0 else np.inf
-    thr = _f_quantile(level, n - fitted, n)
+    thr = f_quantile(level, n - fitted, n)
     tau2 = sb2 - sa2 if stat > thr else 0.0
     return ReliefEstimate(tau2, sa2, stat, thr, n, sb2 * (n - fitted), sa2 * n, n - fitted, max(0.0, sb2 - sa2))
 
@@ -237,7 +230,7 @@ def estimate_reliefs(rs: list, us: list, level: float = 0.99, fitted: int = 3) -
     s2 = sum(e.sum_a2 for e in ok) / n_a
     for e in ok:
         e.s2, e.statistic = s2, e.sum_b2 / e.dof_b / s2
-        e.threshold = _f_quantile(level, e.dof_b, n_a)
+        e.threshold = f_quantile(level, e.dof_b, n_a)
         e.tau2 = e.sum_b2 / e.dof_b - s2 if e.statistic > e.threshold else 0.0
     lam = np.array([e.statistic for e in ok])
     v = np.array([2.0 / e.dof_b + 2.0 / n_a for e in ok])
