@@ -7,8 +7,8 @@ import numbers
 import numpy as np
 
 __all__ = ["as_rng", "check_points", "check_pair", "check_labels", "check_sigma", "check_choice", "check_int",
-           "check_matrix3", "check_intrinsics", "check_probability", "check_noise_scale", "span", "plain",
-           "MIN_SPAN_SIGMAS"]
+           "check_matrix3", "check_intrinsics", "check_probability", "check_noise_scale", "check_noise_floor", "span",
+           "plain", "MIN_SPAN_SIGMAS", "MIN_SIGMA_SHARE"]
 
 
 def plain(value):
@@ -132,14 +132,30 @@ def span(x1, x2) -> float:
     return float(max(c.max() - c.min() for x in (x1, x2) for c in (x[:, 0], x[:, 1])))
 
 
+#: ... and at most 1 / MIN_SIGMA_SHARE sigma: residuals in units of a smaller sigma overflow when squared
+#: (sigma = 1e-300 px: GTSAM's LM made no step, with NaN costs, and the initial cost was NaN)
+MIN_SIGMA_SHARE = 1e-100
+
+
+def check_noise_floor(x1, x2, sigma: float, name: str = "sigma", extent: float | None = None) -> None:
+    """ValueError naming ``name`` when sigma is below MIN_SIGMA_SHARE of the matches' extent (not a noise
+    level: its squared whitened residuals overflow); ``extent``: :func:`span` of x1, x2 if known."""
+    extent = span(x1, x2) if extent is None else extent
+    if sigma < MIN_SIGMA_SHARE * extent:
+        raise ValueError(f"{name}: {plain(sigma):.3g} is below {MIN_SIGMA_SHARE:g} of the extent of the matches "
+                         f"({extent:.3g} units): residuals in units of it overflow when squared; for exact "
+                         "(noise-free) matches pass a small noise level such as 1e-9 of the extent")
+
+
 def check_noise_scale(x1, x2, sigma: float, name: str = "sigma", what: str = "", points: str = "x1, x2") -> None:
     """ValueError naming ``name`` when the matches span fewer than MIN_SPAN_SIGMAS sigma in both views:
     a noise level in pixels (1 px by default) on normalized or metric coordinates, where the degeneracy
     tests at the noise call every plane collinear and the covariances are in the wrong units. Real pixel
     matches span hundreds of pixels; normalized coordinates span up to 2 tan(FOV / 2), below 16 for any
     field of view under 166 degrees. ``what``: how sigma was chosen, ``points``: the points' argument
-    names, for the message."""
+    names, for the message. Also :func:`check_noise_floor`."""
     extent = span(x1, x2)
+    check_noise_floor(x1, x2, sigma, name, extent)
     if 0 < extent < MIN_SPAN_SIGMAS * sigma:  # (every match at one point: degenerate, the caller's to say)
         raise ValueError(f"{name}: {plain(sigma):.3g}{what} is more than 1/{MIN_SPAN_SIGMAS:g} of the extent of the "
                          f"matches ({points} span at most {extent:.3g} units in either view): not pixel coordinates? "

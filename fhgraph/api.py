@@ -336,8 +336,11 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
     return r
 
 
-#: 3 x the 99.99% chi-square bounds of a match's squared Sampson distance over sigma^2, by degrees of freedom
+#: 3 x the 99.99% chi-square bounds of a match's squared Sampson distance over sigma^2, by degrees of
+#: freedom; their inverse square roots (a residual is compared as res / sqrt(bound) > sigma: squaring
+#: res / sigma overflowed for a sigma of 1e-300)
 _GROSS = {d: 3.0 * chi2_quantile(0.9999, d) for d in (1, 2)}
+_GROSS_INV_ROOT = {d: 1.0 / math.sqrt(b) for d, b in _GROSS.items()}
 
 
 def _warn_gross_outliers(r, keep) -> None:
@@ -347,9 +350,7 @@ def _warn_gross_outliers(r, keep) -> None:
     res, lab = r.residuals[keep], r.labels[keep]
     if len(res) == 0 or not np.isfinite(r.sigma):
         return
-    t = res * (1.0 / r.sigma)
-    t *= t
-    count = int(np.count_nonzero(t > np.where(lab >= 0, _GROSS[2], _GROSS[1])))
+    count = int(np.count_nonzero(res * np.where(lab >= 0, _GROSS_INV_ROOT[2], _GROSS_INV_ROOT[1]) > r.sigma))
     if count >= max(3, 0.01 * len(res)):
         warnings.warn(f"{count} of {len(res)} labelled matches have residuals beyond 3x the 99.99% chi-square "
                       f"bound at sigma = {r.sigma:.3g} px (largest {res.max():.3g} px): gross outliers? Label them "

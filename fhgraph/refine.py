@@ -594,6 +594,7 @@ def estimate_homography(x1, x2, *, method: str = "lm", sigma=1.0, initial=None, 
     opts = as_options(options)
     if len(x1) < 4:
         raise ValueError(f"x1, x2: a homography needs at least 4 point matches, got {len(x1)}")
+    chk.check_noise_floor(x1, x2, sigma)
     for x, name in ((x1, "view 1"), (x2, "view 2")):
         if is_collinear(x):
             raise DegenerateError(f"the points are collinear in {name}: the homography is not determined")
@@ -628,8 +629,11 @@ def _gric(residuals: np.ndarray, dims: np.ndarray, sigma: float, n_params: int) 
     """Torr's GRIC (1998) of a model from per-match residuals (px), the dimension of the model's
     manifold per match (2 for a homography, 3 for F) and its number of parameters; a match has r = 4
     dimensions, lambda1 = ln 4, lambda2 = ln 4N, lambda3 = 2 (the robust cap 2 (r - d))."""
-    e = (np.asarray(residuals) / sigma) ** 2
-    return float(np.sum(np.minimum(e, 2.0 * (4 - dims))) + np.log(4.0) * np.sum(dims)
+    cap = 2.0 * (4 - np.asarray(dims))
+    r = np.abs(np.asarray(residuals, dtype=float))
+    small = r < sigma * np.sqrt(cap)  # min(e, cap) without squaring r / sigma beyond it (overflow at tiny sigma)
+    e = np.where(small, (np.where(small, r, 0.0) / sigma) ** 2, cap)
+    return float(np.sum(e) + np.log(4.0) * np.sum(dims)
                  + np.log(4.0 * len(residuals)) * n_params)
 
 

@@ -1,3 +1,5 @@
+import warnings
+
 import numpy as np
 import pytest
 
@@ -28,6 +30,30 @@ def test_robust_losses_resist_gross_errors(contaminated, kind, scale):
     assert he(r) < 0.5 * he(plain)
     assert r.robust_cost == pytest.approx(np.sum(fhgraph.RobustLoss(kind, scale).rho(r.residuals)))
     assert r.robust_cost < r.final_cost
+
+
+@pytest.mark.parametrize("K", [None, np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])])
+def test_tiny_sigma_is_refused_and_the_smallest_allowed_gives_finite_costs(K):
+    """sigma = 1e-300 px gave a NaN initial cost and RuntimeWarnings (squared residuals in units of
+    sigma overflow; found by the property test): a sigma below 1e-100 of the matches' extent is a
+    ValueError naming it. Just above that floor every cost is finite and nothing but the
+    GrossOutlierWarning is emitted (every residual is far beyond chi-square at such a sigma)."""
+    sc = simulate(1, sigma=1.0, rng=0)
+    for call in (lambda s: fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=s, K=K),
+                 lambda s: fhgraph.estimate(sc.x1, sc.x2, None, sigma=s, K=K),
+                 lambda s: fhgraph.estimate_homography(sc.x1, sc.x2, sigma=s)):
+        for tiny in (1e-300, 5e-324, 1e-101 * 400.0):
+            with pytest.raises(ValueError, match="sigma: .* is below 1e-100 of the extent"):
+                call(tiny)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.simplefilter("ignore", fhgraph.GrossOutlierWarning)
+        for r in (fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=1e-97, K=K),
+                  fhgraph.estimate_homography(sc.x1[sc.labels == 0], sc.x2[sc.labels == 0], sigma=1e-97)):
+            assert np.isfinite(r.initial_cost) and np.isfinite(r.final_cost)
+            assert np.all(np.isfinite(r.cost_history))
+    with pytest.warns(fhgraph.GrossOutlierWarning, match=f"{len(sc.x1)} of {len(sc.x1)} labelled matches"):
+        fhgraph.estimate(sc.x1, sc.x2, sc.labels, sigma=1e-97)
 
 
 def test_irls_fixed_point_is_stationary_for_the_robust_cost(contaminated):

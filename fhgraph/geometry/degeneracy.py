@@ -73,7 +73,8 @@ def gric(e2: np.ndarray, sigma: float, d: int, k: int, r: int = 4, cap: bool = F
     """
     e2 = np.asarray(e2, dtype=float)
     n = len(e2)
-    t = e2 / sigma**2
+    with np.errstate(over="ignore", divide="ignore"):  # a tiny sigma: e2 / sigma^2 is inf (then capped)
+        t = e2 / sigma / sigma
     if cap:
         t = np.minimum(t, 2.0 * (r - d))
     return float(np.sum(t) + np.log(r) * d * n + np.log(r * n) * k)
