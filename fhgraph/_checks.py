@@ -211,11 +211,20 @@ def check_matrix3(M, name: str) -> np.ndarray:
 
 
 def check_intrinsics(K, name: str) -> np.ndarray:
-    """Camera intrinsics (3, 3) scaled to K[2, 2] = 1: finite, last row (0, 0, k != 0), invertible."""
+    """Camera intrinsics (3, 3) scaled to K[2, 2] = 1: finite, last row (0, 0, k != 0), positive focal
+    lengths K[0, 0], K[1, 1] after the scaling, invertible."""
     K = check_matrix3(K, name)
     if K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] == 0:
         raise ValueError(f"{name}: expected intrinsics with last row (0, 0, k), k != 0, got {K[2].tolist()}")
     K = K / K[2, 2]
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        # cv2.decomposeProjectionMatrix and other RQ decompositions can return K with a negative
+        # diagonal: the camera frame is then turned by 180 degrees about its axis (both negative) or
+        # mirrored (one), and R, t and the normals would come back in that frame, or not be a rotation
+        raise ValueError(f"{name}: expected positive focal lengths K[0, 0], K[1, 1] (scaled to K[2, 2] = 1), got "
+                         f"{K[0, 0]:.6g} and {K[1, 1]:.6g}; an RQ decomposition P = K [R | t] has this sign "
+                         "freedom: use K D and D R with D = diag(sign(K[0, 0]), sign(K[1, 1]), 1), or "
+                         "fhgraph.geometry.essential.intrinsics_from_camera(P)")
     if abs(np.linalg.det(K)) < 1e-12 * np.abs(K).max() ** 2:
         raise ValueError(f"{name}: the intrinsics are singular (det {np.linalg.det(K):.3g})")
     return K

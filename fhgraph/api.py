@@ -299,6 +299,8 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
         raise ValueError("K, K1, K2: give K (both views) or K1 and K2, not both")
     if (K1 is None) != (K2 is None):
         raise ValueError("K1, K2: give both intrinsics (or K for both views)")
+    if K is not None:  # checked here, so that an error names K (the calibrated model checks K1, K2)
+        K = chk.check_intrinsics(K, "K")
     calib = {"K1": K, "K2": K} if K is not None else {"K1": K1, "K2": K2}
     if labels is None:
         if isinstance(relief, dict):

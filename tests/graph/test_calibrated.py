@@ -200,6 +200,16 @@ def test_bad_intrinsics_and_misuse_are_errors():
         fhgraph.estimate(sc.x1, sc.x2, sc.labels, K1=bad, K2=K2)
     with pytest.raises(ValueError, match="K2: expected shape"):
         fhgraph.estimate(sc.x1, sc.x2, sc.labels, K1=K1, K2=np.eye(2))
+    # a negative diagonal (the sign freedom of an RQ decomposition, e.g. cv2.decomposeProjectionMatrix):
+    # the camera frame turned by 180 degrees or mirrored; -K as a whole is the same camera
+    for signs in ((-1, -1, 1), (1, -1, 1), (-1, 1, 1)):
+        with pytest.raises(ValueError, match=r"K: expected positive focal lengths .* diag\(sign"):
+            fhgraph.estimate(sc.x1, sc.x2, sc.labels, K=K1 @ np.diag(signs))
+        with pytest.raises(ValueError, match="K2: expected positive focal lengths"):
+            fhgraph.estimate(sc.x1, sc.x2, sc.labels, K1=K1, K2=K2 @ np.diag(signs))
+    a = fhgraph.estimate(sc.x1, sc.x2, sc.labels, K1=K1, K2=K2)
+    b = fhgraph.estimate(sc.x1, sc.x2, sc.labels, K1=-K1, K2=-K2)
+    np.testing.assert_allclose(b.R, a.R, atol=1e-12)
     plain = fhgraph.estimate(sc.x1, sc.x2, sc.labels)
     assert plain.R is None and plain.E is None
     with pytest.raises(ValueError, match="covariance_pose: not a calibrated estimate"):
