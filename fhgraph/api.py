@@ -319,6 +319,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
     if not planes:
         labels = np.where(labels == OUTLIER, OUTLIER, -1)
     keep = labels != OUTLIER
+    if not keep.any():
+        raise ValueError(f"labels: all {len(labels)} matches are labelled {OUTLIER} (outliers, excluded): nothing is "
+                         "left to estimate from; label the inliers -1 (on no plane) or with plane ids, or pass "
+                         "labels=None to find them")
     if keep.all():
         r = estimate_labelled(x1, x2, labels, method=method, sigma=sigma, parameterization=parameterization,
                               initial=initial, options=opts, priors=priors, robust=robust, relief=relief, **calib)

@@ -55,6 +55,9 @@ def test_verify_labels_and_check_keep_minus_two():
     assert np.all(out[:3] == -2)
     with pytest.raises(ValueError, match=r"labels: expected -1 \(no plane\), -2 \(outlier\)"):
         fhgraph.estimate(sc.x1, sc.x2, np.full(len(sc.x1), -3))
+    # every match an outlier: said so (it was "0 point(s) on no plane; F needs at least 8")
+    with pytest.raises(ValueError, match=r"labels: all 70 matches are labelled -2 \(outliers, excluded\)"):
+        fhgraph.estimate(sc.x1, sc.x2, np.full(len(sc.x1), -2))
 
 
 def test_viewgraph_rejects_outlier_labels():
