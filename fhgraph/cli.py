@@ -381,6 +381,11 @@ def _images(args) -> int:
             importlib.import_module("matplotlib")
         except ImportError:
             raise CLIError("--plot: needs matplotlib (pip install 'fhgraph[plot]')") from None
+    # the intrinsics files are read before the matching (an error in them should not wait for it)
+    if args.K2 and not args.K:
+        raise CLIError("--K2: needs --K (the intrinsics of the first camera)")
+    K1 = _read_K(args.K, "--K") if args.K else None
+    K2 = _read_K(args.K2, "--K2") if args.K2 else K1
     try:
         m = fhgraph.match(args.image1, args.image2, detector=args.detector, ratio=args.ratio,
                           max_features=args.max_features, max_size=args.max_size)
@@ -392,10 +397,6 @@ def _images(args) -> int:
         raise CLIError(f"only {len(m.x1)} matches between {args.image1} and {args.image2}; F needs at least 8 "
                        "(are the photos of the same scene? try --ratio 0.9"
                        f"{' or --detector sift' if args.detector != 'sift' else ''})")
-    K1 = _read_K(args.K, "--K") if args.K else None
-    K2 = _read_K(args.K2, "--K2") if args.K2 else K1
-    if args.K2 and not args.K:
-        raise CLIError("--K2: needs --K (the intrinsics of the first camera)")
     try:
         r = fhgraph.estimate(m.x1, m.x2, None, sigma=args.sigma, rng=args.seed, K1=K1, K2=K2, relief=args.relief)
     except (ValueError, TypeError) as exc:

@@ -418,6 +418,16 @@ def test_images_with_intrinsics_prints_the_pose_and_the_normals(tmp_path, capsys
           "--K: expected a 3x3 matrix")
     fails(capsys, ["images", str(seq.image_paths[0]), str(seq.image_paths[4]), "--K2", str(kfile)],
           "--K2: needs --K")
+    # cv2.decomposeProjectionMatrix's K of these cameras has a negative diagonal: refused, before matching
+    flipped = tmp_path / "flipped.txt"
+    np.savetxt(flipped, ess.intrinsics_from_camera(seq.P[0], seq.points3d)[0] @ np.diag([-1.0, -1.0, 1.0]))
+    try:
+        rc = main(["images", str(seq.image_paths[0]), str(seq.image_paths[4]), "--K", str(flipped)])
+    except SystemExit as exc:
+        rc = exc.code
+    cap = capsys.readouterr()
+    assert rc == 2 and "--K " in cap.err and "expected positive focal lengths" in cap.err
+    assert "matches" not in cap.out  # the intrinsics are read before the photos are matched
 
 
 def test_estimate_takes_relief(tmp_path, capsys):
