@@ -3,10 +3,12 @@
 The F(n1, n2) distribution function is the regularized incomplete beta function,
 P(X <= x) = I_w(n1 / 2, n2 / 2) with w = n1 x / (n1 x + n2), evaluated by its continued fraction
 (modified Lentz; Press et al., Numerical Recipes, 3rd ed., Sec. 6.4) on the side where it converges
-fast (I_w(a, b) = 1 - I_(1-w)(b, a), with 1 - w = n2 / (n1 x + n2) computed directly). The quantile
-is found by Newton's method on log x, kept inside a bracket that bisection shrinks when a step
-leaves it. This is what scipy.special.fdtri computes (to 1e-12 relative against it, tested); scipy
-itself took 0.25 s to import.
+fast (I_w(a, b) = 1 - I_(1-w)(b, a), with 1 - w = n2 / (n1 x + n2) computed directly), and above
+the median the upper tail itself. The quantile is found by Newton's method on log x from Paulson's
+approximation (5-6 evaluations on average), kept inside a bracket that bisection shrinks when a step
+leaves it. This is what scipy.special.fdtri computes: 1e-10 relative against it at 1-3000 degrees of
+freedom (tested), 1e-14 against mpmath's incomplete beta where checked (scipy's own log-beta loses
+1e-11 at 5e4 degrees of freedom). scipy itself took 0.25 s to import.
 """
 
 from __future__ import annotations
