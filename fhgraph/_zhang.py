@@ -38,66 +38,79 @@ def _check_image_size(image_size) -> tuple[float, float]:
     return float(size[0]), float(size[1])
 
 
-def _clip_lines(lines: np.ndarray, W: float, H: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Visible segments of (N, 3) lines a x + b y + c = 0 in the rectangle [0, W] x [0, H].
+def _lines(F: np.ndarray, x: np.ndarray, y: np.ndarray, transpose: bool = False):
+    """(a, b, c) (each (N,)) of the lines F (x, y, 1) (or F^T (x, y, 1)), one coordinate at a time."""
+    M = F.T if transpose else F
+    return (M[0, 0] * x + M[0, 1] * y + M[0, 2], M[1, 0] * x + M[1, 1] * y + M[1, 2],
+            M[2, 0] * x + M[2, 1] * y + M[2, 2])
 
-    Returns (start (N, 2), end (N, 2), visible (N,) bool); a line is visible when its segment inside
-    the rectangle has positive length. The line is written x(t) = p0 + t u with u the unit direction
-    (b, -a) / |(a, b)| and p0 the foot of the perpendicular from the image centre; each pair of
-    borders bounds t (slab clipping).
+
+def _clip_lines(a, b, c, W: float, H: float):
+    """Visible segments of the lines a x + b y + c = 0 ((N,) each) in the rectangle [0, W] x [0, H].
+
+    Returns (px, py, ux, uy, lo, hi, visible): the segment is p + t u for t in [lo, hi], with u the
+    unit direction (b, -a) / |(a, b)| and p the foot of the perpendicular from the image centre;
+    each pair of borders bounds t (slab clipping). A line is visible when its segment inside the
+    rectangle has positive length.
     """
-    a, b, c = lines[:, 0], lines[:, 1], lines[:, 2]
-    nrm = np.hypot(a, b)
+    nrm = np.sqrt(a * a + b * b)
     ok = nrm > 0
-    safe = np.where(ok, nrm, 1.0)
-    u = np.column_stack([b, -a]) / safe[:, None]
-    n = np.column_stack([a, b]) / safe[:, None]
-    centre = np.array([0.5 * W, 0.5 * H])
-    p0 = centre - ((n @ centre) + c / safe)[:, None] * n
-    lo = np.full(len(lines), -np.inf)
-    hi = np.full(len(lines), np.inf)
-    for k, size in ((0, W), (1, H)):
-        uk, pk = u[:, k], p0[:, k]
-        moving = uk != 0
-        with np.errstate(divide="ignore", invalid="ignore"):
+    inv = 1.0 / np.where(ok, nrm, 1.0)
+    ux, uy = b * inv, -a * inv  # the normal is (a, b) / |(a, b)| = (-uy, ux)
+    cx, cy = 0.5 * W, 0.5 * H
+    s = -uy * cx + ux * cy + c * inv  # signed distance of the centre to the line
+    px, py = cx + s * uy, cy - s * ux
+    lo = np.full(len(a), -np.inf)
+    hi = np.full(len(a), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for uk, pk, size in ((ux, px, W), (uy, py, H)):
+            moving = uk != 0
             t1 = (0.0 - pk) / uk
             t2 = (size - pk) / uk
-        lo = np.where(moving, np.maximum(lo, np.minimum(t1, t2)), lo)
-        hi = np.where(moving, np.minimum(hi, np.maximum(t1, t2)), hi)
-        # a line parallel to these borders is visible only between them
-        outside = ~moving & ((pk < 0.0) | (pk > size))
-        ok &= ~outside
+            lo = np.where(moving, np.maximum(lo, np.minimum(t1, t2)), lo)
+            hi = np.where(moving, np.minimum(hi, np.maximum(t1, t2)), hi)
+            ok &= moving | ((pk >= 0.0) & (pk <= size))  # parallel to these borders: visible between them
     ok &= hi > lo
-    lo = np.where(ok, lo, 0.0)
-    hi = np.where(ok, hi, 0.0)
-    return p0 + lo[:, None] * u, p0 + hi[:, None] * u, ok
+    return px, py, ux, uy, lo, hi, ok
 
 
-def _point_line_distance(lines: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Euclidean distances (N,) of (N, 2) points to (N, 3) lines (a, b) != 0, pixels."""
-    return np.abs(lines[:, 0] * x[:, 0] + lines[:, 1] * x[:, 1] + lines[:, 2]) / np.hypot(lines[:, 0], lines[:, 1])
+def _point_line_distance(a, b, c, x, y, norm) -> np.ndarray:
+    """Euclidean distances (N,) of the points (x, y) to the lines (a, b, c), norm = |(a, b)| > 0, pixels."""
+    return np.abs(a * x + b * y + c) / norm
 
 
 def _one_pass(Fg: np.ndarray, Fe: np.ndarray, W: float, H: float, samples: int, gen, label: str) -> np.ndarray:
-    """Distances (2 * samples,) for correspondences exact under Fg (generator), checked with Fe."""
+    """Distances (2 * samples,) for correspondences exact under Fg (generator), checked with Fe.
+
+    Each batch draws its candidates whole (the random numbers of the docstring of
+    :func:`zhang_distance`); only the visible ones are carried on (a pass of the Corridor example
+    took 9.5 ms per 20,000 samples with every candidate carried, 5.6 with these)."""
     size = np.array([W, H])
     kept: list[np.ndarray] = []
     n_kept = 0
     for _ in range(_MAX_BATCHES):
         m = gen.random((samples, 2)) * size  # uniform in [0, W) x [0, H) of image 1
         t = gen.random(samples)  # position on the visible segment in image 2
-        mh = np.column_stack([m, np.ones(samples)])
-        start, end, visible = _clip_lines(mh @ Fg.T, W, H)  # rows: epipolar lines Fg m
-        mp = start + t[:, None] * (end - start)
-        mph = np.column_stack([mp, np.ones(samples)])
-        l2 = mh @ Fe.T  # Fe m, in image 2
-        l1 = mph @ Fe  # Fe^T m', in image 1
-        # an evaluating line with (a, b) = 0 (a point at an epipole of Fe) has no distance: skip it
-        keep = visible & (np.hypot(l2[:, 0], l2[:, 1]) > 0) & (np.hypot(l1[:, 0], l1[:, 1]) > 0)
-        if np.any(keep):
-            d = np.column_stack([_point_line_distance(l2[keep], mp[keep]), _point_line_distance(l1[keep], m[keep])])
-            kept.append(d)
-            n_kept += len(d)
+        mx, my = m[:, 0], m[:, 1]
+        px, py, ux, uy, lo, hi, visible = _clip_lines(*_lines(Fg, mx, my), W, H)  # epipolar lines Fg m
+        idx = np.flatnonzero(visible)
+        if len(idx):
+            mx, my, lo = mx[idx], my[idx], lo[idx]
+            pos = lo + t[idx] * (hi[idx] - lo)  # m' = start + t (end - start) on the segment
+            qx, qy = px[idx] + pos * ux[idx], py[idx] + pos * uy[idx]
+            a2, b2, c2 = _lines(Fe, mx, my)  # Fe m, in image 2
+            a1, b1, c1 = _lines(Fe, qx, qy, transpose=True)  # Fe^T m', in image 1
+            n2, n1 = np.sqrt(a2 * a2 + b2 * b2), np.sqrt(a1 * a1 + b1 * b1)
+            # an evaluating line with (a, b) = 0 (a point at an epipole of Fe) has no distance: skip it
+            keep = (n2 > 0) & (n1 > 0)
+            if not keep.all():
+                qx, qy, mx, my, a2, b2, c2, n2, a1, b1, c1, n1 = (
+                    v[keep] for v in (qx, qy, mx, my, a2, b2, c2, n2, a1, b1, c1, n1))
+            if len(qx):
+                d = np.column_stack([_point_line_distance(a2, b2, c2, qx, qy, n2),
+                                     _point_line_distance(a1, b1, c1, mx, my, n1)])
+                kept.append(d)
+                n_kept += len(d)
         if n_kept >= samples:
             return np.concatenate(kept)[:samples].ravel()
     raise DegenerateError(
