@@ -174,8 +174,9 @@ def labels_for(draw, n):
         dtype = draw(st.sampled_from(LABEL_DTYPES))
         kindc = np.dtype(dtype).kind
         elems = st.integers(-2, 3) if kindc == "i" else st.integers(0, 3) if kindc == "u" else elements_for(dtype)
-        if kindc == "f":
-            elems = st.one_of(st.integers(-2, 2).map(float), st.floats(-3, 3), st.just(np.nan))
+        if kindc == "f":  # floats the dtype holds (Hypothesis 6.177 refuses float64 values for float32)
+            width = 8 * np.dtype(dtype).itemsize
+            elems = st.one_of(st.integers(-2, 2).map(float), st.floats(-3, 3, width=width), st.just(np.nan))
         shape = draw(st.one_of(st.just((length,)), hnp.array_shapes(min_dims=0, max_dims=2, max_side=4)))
         return draw(hnp.arrays(np.dtype(dtype), shape, elements=elems))
     if kind == "list":
