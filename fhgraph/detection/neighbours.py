@@ -32,7 +32,9 @@ def nearest_neighbours(Z: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     if k < 1:
         return np.zeros((n, 0)), np.zeros((n, 0), np.int64)
     m = min(n, k + 1 + _MARGIN)
-    Zf = Z.astype(np.float32)
+    # float32 about the centre of the box (distances do not change): coordinates far from the origin
+    # keep their float32 resolution
+    Zf = (Z - 0.5 * (Z.min(axis=0) + Z.max(axis=0))).astype(np.float32)
     index = cv2.flann_Index(Zf, {"algorithm": _KDTREE_SINGLE, "leaf_max_size": 10})
     nb, _ = index.knnSearch(Zf, m, params={"checks": _CHECKS_UNLIMITED})
     nb = nb.astype(np.int64)
