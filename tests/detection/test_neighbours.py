@@ -43,3 +43,14 @@ def test_neighbours_of_tiny_sets_and_k_beyond_n():
     for n in (0, 1):
         d, nb = nearest_neighbours(np.zeros((n, 4)), 5)
         assert d.shape == nb.shape == (n, 0)
+
+
+def test_neighbours_far_from_the_origin_are_exact():
+    """float32 candidates about the box's centre: 1e7 units from the origin (float32 spacing 1 there),
+    points 0.01-1000 units apart still get their exact neighbours."""
+    rng = np.random.default_rng(3)
+    Z = np.vstack([rng.uniform(0, 1000, (300, 4)), rng.uniform(0, 0.5, (50, 4))]) + 1e7
+    d, nb = nearest_neighbours(Z, 8)
+    d0, nb0 = _brute(Z, 8)
+    np.testing.assert_array_equal(d, d0)
+    np.testing.assert_array_equal(nb, nb0)
