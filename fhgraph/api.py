@@ -433,7 +433,7 @@ def _estimate_auto(x1, x2, *, method, sigma, parameterization, initial, options,
     n_sub = int(sub.sum())
     opts = replace(opts, label_cost=opts.label_cost * max(1.0, n_sub / AUTO_COST_MATCHES))
     found = detect_planes(x1[sub], x2[sub], sigma=sigma_P, F=F, min_points=_min_support(n_sub),
-                          level=level, rng=rng, options=opts)
+                          level=level, rng=rng, options=opts, noise=sigma)
     labels = np.full(n, -1)
     labels[sub] = found
     use = inl & sub

@@ -27,14 +27,15 @@ def refine_F(x1, x2, F0=None) -> np.ndarray:
 
 
 def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes: int | None = None,
-                  confidence: float = 0.999, level: float = 0.99, rng=None, options=None) -> np.ndarray:
+                  confidence: float = 0.999, level: float = 0.99, rng=None, options=None, noise=None) -> np.ndarray:
     """Find the scene planes seen by two views: one plane label per match.
 
     :func:`fhgraph.detection.detect_planes` (see there for the steps, arguments and labels) with its
     robust F refined by :func:`refine_F`.
     """
     return det.detect_planes(x1, x2, sigma=sigma, F=F, min_points=min_points, max_planes=max_planes,
-                             confidence=confidence, level=level, rng=rng, options=options, refine_F=refine_F)
+                             confidence=confidence, level=level, rng=rng, options=options, refine_F=refine_F,
+                             noise=noise)
 
 
 def robust_sigma(x1, x2, *, level: float = 0.99, detection=None, return_F: bool = False):

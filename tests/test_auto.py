@@ -128,3 +128,21 @@ def test_estimated_sigma_needs_enough_matches_and_an_epipolar_geometry():
     assert robust_sigma(sc.x1, sc.x2) == pytest.approx(0.5, rel=0.2)
     r = fhgraph.estimate(sc.x1, sc.x2, None, sigma="estimate")  # one homography: F is not determined
     assert r.status == fhgraph.Status.HOMOGRAPHY_ONLY and r.F is None and np.all(r.labels == 0)
+
+
+@pytest.mark.parametrize("seed", [2, 16])
+def test_chance_planes_of_points_off_the_planes_are_dissolved(seed):
+    """Three planes and as many matches off them (benchmarks/bench_planes.py, N = 500): planes made of
+    matches off the planes plus the part of a real plane where its homography crosses theirs passed the
+    a-contrario test on all their matches (9 and 6 planes found); tested also on the matches that no
+    larger plane explains, the three true planes are found and nothing else."""
+    sc = simulate(3, points_per_plane=125, off_plane_points=125, rng=seed)
+    r = fhgraph.estimate(sc.x1, sc.x2, None)
+    assert len(r.H) == 3
+    for g in range(3):  # each true plane recovered, as bench_planes counts it: one found plane holds at
+        # least half of it and draws at least half of its own matches from it (planes also take the
+        # matches off the planes that fall within their tolerance)
+        on_g = sc.labels == g
+        k = max(r.H, key=lambda k: np.sum(on_g & (r.labels == k)))
+        both = np.sum(on_g & (r.labels == k))
+        assert both >= 0.5 * on_g.sum() and both >= 0.5 * np.sum(r.labels == k)

@@ -348,13 +348,16 @@ def _local_hypotheses(X1, x2n, F_ok, A, e2, Z, gen, m: int, k: int) -> np.ndarra
 
 
 def energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_points, width, max_planes,
-                   opts, gen, search):
+                   opts, gen, search, t_taken=None):
     """Step 4 of :func:`fhgraph.detection.detect_planes` by energy minimization, from the labels ``found``.
 
     All in the normalized frame of the caller. ``search(idx)`` gives the
     :class:`fhgraph.detection.ransac.PlaneSearch` of a pool of matches, for the a-contrario test
     (``log10_nfa``) that every plane of the result must pass (as in the sequential search: a plane
-    whose support could be a chance alignment of points off the planes is dissolved)."""
+    whose support could be a chance alignment of points off the planes is dissolved). The planes are
+    tested largest first; each must also pass the sequential search's bound without the matches that
+    a larger plane kept explains (Sampson error below ``t_taken`` under it, normalized frame; None:
+    the search's own tolerance)."""
     t = chi2_2 * sigma_n**2
     Hs, init = [], np.full(len(X1), -1, dtype=np.int64)
     for k in range(int(found.max()) + 1):
@@ -406,8 +409,10 @@ def energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_poin
         # the homographies here are fitted to the very matches tested, which favours them: the bound
         # is a hundred times stricter than that of the sequential search (measured on synthetic scenes
         # with points off the planes: chance planes of 12 such points otherwise pass)
-        limit = math.log10(opts.max_nfa) - 2.0
+        bound = math.log10(opts.max_nfa)  # the sequential search's
+        limit = bound - 2.0
         kept = []
+        taken = np.zeros(len(X1), bool)  # explained by a larger plane kept before (S_H < t_taken under it)
         for k in ids:
             idx = np.flatnonzero(F_ok & ((labels == k) | (labels < 0)))
             pool = search(idx)
@@ -416,8 +421,15 @@ def energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_poin
             H = compatible_fit(A, e2, X1[labels == k], x2n[labels == k]) if A is not None else None
             H = Hs[k] if H is None else H
             inl = hypothesis_errors(H[None], pool.X1, pool.x2)[0] < pool.t
-            if pool.log10_nfa(H, inl) <= limit:
+            ok = pool.log10_nfa(H, inl) <= limit
+            if ok and taken.any():  # and, at the sequential search's bound, on what no larger plane explains
+                own = idx[~taken[idx]]
+                pool_x = search(own)
+                inl_x = hypothesis_errors(H[None], pool_x.X1, pool_x.x2)[0] < pool_x.t
+                ok = inl_x.sum() >= min_points and pool_x.log10_nfa(H, inl_x) <= bound
+            if ok:
                 kept.append(k)
+                taken |= hypothesis_errors(Hs[k][None], X1, x2n)[0] < (t if t_taken is None else t_taken)
             else:
                 labels[labels == k] = -1
         ids = kept

@@ -201,7 +201,7 @@ def _reassign(planes, X1, x2n, F_ok, t, min_points, width, rounds, fit):
 
 def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes: int | None = None,
                   confidence: float = 0.999, level: float = 0.99, rng=None, options=None,
-                  refine_F=None) -> np.ndarray:
+                  refine_F=None, noise=None) -> np.ndarray:
     """Find the scene planes seen by two views: one plane label per match.
 
     1. F: the given one, or (``options.estimate_F``, N >= 8) OpenCV USAC (``USAC_ACCURATE`` by
@@ -233,7 +233,17 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
        to 30 more candidates from local samples (``options.local_samples``), refitting the planes
        until the energy stops decreasing. Planes left with fewer than ``min_points`` points, whose
        points are collinear, or that fail the a-contrario test (``options.max_nfa``, a hundred times
-       stricter here, as their homographies were fitted to the matches tested), are dropped.
+       stricter here, as their homographies were fitted to the matches tested), are dropped. The
+       planes are tested largest first; a plane must also pass the sequential search's bound on the
+       matches that no larger plane kept explains (Sampson error (15) under it below noise^2
+       chi2_2(level)): matches that a larger plane explains as well are no evidence of another
+       plane. (On all its matches alone, chance planes passed: matches off the planes plus the part
+       of a real plane where the two homographies cross. ``benchmarks/results/planes.md``, three
+       planes and as many matches off them, 20 scenes per size: exactly 3 planes found in 16, 7 and 7
+       of 20 scenes at N = 500, 2000 and 10^4 before, 16, 13 and 17 with this test; misclassified
+       16.4, 22.0, 29.3% before, 13.4, 16.4, 16.0% with it. AdelaideRMF-H 5.42 -> 5.41%, the Corridor
+       photo pairs' planes unchanged. The test alone at the strict bound lost a distinct 25-match
+       plane of which 5 matches were also within a larger plane's tolerance.)
 
     Args:
         x1, x2: (N, 2) pixel coordinates in views 1 and 2 (row i of one matches row i of the other;
@@ -251,6 +261,12 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
         refine_F: callable (x1, x2, F0) -> F (3, 3), the Sampson refinement of step 1 (see
             :func:`fhgraph.detection.robust_F`); None: OpenCV's F is kept. :func:`fhgraph.detect_planes`
             passes :func:`fhgraph.front_end.refine_F` (Sampson LM by ``fhgraph.estimate``).
+        noise: the matches' noise level in pixels, > 0, where the planes are sought at a larger
+            ``sigma`` (``fhgraph.estimate(labels=None)`` with sigma="auto" seeks them at 1 px or more):
+            the tolerance at which a larger plane explains a match in step 4's a-contrario test.
+            None: ``sigma``. (At the search's 1 px, the small real walls of the Corridor's photos near
+            the epipole are within the tolerance of bigger ones; at their measured noise, 0.1-0.4 px,
+            they are not.)
 
     Returns:
         labels: (N,) int64, -1 = on no plane (outlier of F, off every plane found, or on a plane with
@@ -258,6 +274,8 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
     """
     x1, x2 = chk.check_pair(x1, x2)
     sigma = chk.check_sigma(sigma)
+    if noise is not None:
+        noise = chk.check_sigma(noise, "noise")
     min_points = chk.check_int(min_points, "min_points", 4)
     if max_planes is not None:
         max_planes = chk.check_int(max_planes, "max_planes", 1)
@@ -307,5 +325,6 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
     if opts.labelling == "energy" and F_ok.sum() >= 3:
         found = energy_labels(found, X1, x2n, np.column_stack([x1, x2]), F_ok, sigma * s, t_H / sigma**2,
                                A, e2, fit, min_points, width * s, max_planes, opts, gen,
-                               lambda idx: PlaneSearch(X1[idx], x2n[idx], t_H * s * s, Fn, opts, confidence, gen))
+                               lambda idx: PlaneSearch(X1[idx], x2n[idx], t_H * s * s, Fn, opts, confidence, gen),
+                               t_taken=None if noise is None else t_H * (noise / sigma) ** 2 * s * s)
     return _renumber(found, [int((found == k).sum()) for k in range(int(found.max()) + 1)])
