@@ -352,3 +352,13 @@ def test_old_import_path_gives_the_same_objects():
     assert planes.PlaneDetectionOptions is detection.PlaneDetectionOptions
     assert planes.compatible_homography is detection.compatible_homography
     assert planes.inlier_thresholds is detection.inlier_thresholds
+
+
+def test_noise_of_the_exclusive_plane_test():
+    """noise=sigma is the default (the same tolerance, the same labels); a bad noise names itself."""
+    _, x1, x2, _ = scene_with_outliers(11, sigma=1.0)
+    np.testing.assert_array_equal(detect_planes(x1, x2, sigma=1.0, rng=5, noise=1.0),
+                                  detect_planes(x1, x2, sigma=1.0, rng=5))
+    for bad in (-1.0, 0.0, float("nan"), "x"):
+        with pytest.raises((ValueError, TypeError), match="noise"):
+            detect_planes(x1, x2, sigma=1.0, noise=bad)
