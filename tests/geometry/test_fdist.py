@@ -18,15 +18,16 @@ def test_quantiles_and_cdf_match_scipy(n1):
             q = f_quantile(level, n1, n2)
             assert q == pytest.approx(float(fdtri(n1, n2, level)), rel=1e-10), (n1, n2, level)
         for x in (0.05, 0.7, 1.0, 2.5, 40.0):
-            assert f_cdf(x, n1, n2) == pytest.approx(float(fdtr(n1, n2, x)), abs=1e-12), (n1, n2, x)
+            assert f_cdf(x, n1, n2) == pytest.approx(float(fdtr(n1, n2, x)), rel=0.0, abs=1e-12), (n1, n2, x)
             assert f_cdf(x, n1, n2, upper=True) == pytest.approx(1.0 - float(fdtr(n1, n2, x)), abs=1e-12)
 
 
 def test_upper_tail_keeps_its_relative_precision():
     """Far in the tail P(X > x) is tiny: computed as such, not as 1 - P(X <= x) (which is 0 there)."""
-    x = f_quantile(1.0 - 1e-12, 5, 40)
-    assert f_cdf(x, 5, 40, upper=True) == pytest.approx(1e-12, rel=1e-8)
-    assert f_cdf(2.0 * x, 5, 40) == 1.0 or f_cdf(2.0 * x, 5, 40, upper=True) < 1e-12
+    level = 1.0 - 1e-12  # as a double, 1 - level = 9.99978e-13
+    x = f_quantile(level, 5, 40)
+    assert f_cdf(x, 5, 40, upper=True) == pytest.approx(1.0 - level, rel=1e-12, abs=0.0)
+    assert 0.0 < f_cdf(2.0 * x, 5, 40, upper=True) < 1e-3 * f_cdf(x, 5, 40, upper=True)  # still resolved
 
 
 def test_large_degrees_of_freedom_tend_to_the_chi_square_limit():
