@@ -147,14 +147,15 @@ def check_noise_floor(x1, x2, sigma: float, name: str = "sigma", extent: float |
                          "(noise-free) matches pass a small noise level such as 1e-9 of the extent")
 
 
-def check_noise_scale(x1, x2, sigma: float, name: str = "sigma", what: str = "", points: str = "x1, x2") -> None:
+def check_noise_scale(x1, x2, sigma: float, name: str = "sigma", what: str = "", points: str = "x1, x2",
+                      extent: float | None = None) -> None:
     """ValueError naming ``name`` when the matches span fewer than MIN_SPAN_SIGMAS sigma in both views:
     a noise level in pixels (1 px by default) on normalized or metric coordinates, where the degeneracy
     tests at the noise call every plane collinear and the covariances are in the wrong units. Real pixel
     matches span hundreds of pixels; normalized coordinates span up to 2 tan(FOV / 2), below 16 for any
     field of view under 166 degrees. ``what``: how sigma was chosen, ``points``: the points' argument
-    names, for the message. Also :func:`check_noise_floor`."""
-    extent = span(x1, x2)
+    names, for the message; ``extent``: :func:`span` of x1, x2 if known. Also :func:`check_noise_floor`."""
+    extent = span(x1, x2) if extent is None else extent
     check_noise_floor(x1, x2, sigma, name, extent)
     if 0 < extent < MIN_SPAN_SIGMAS * sigma:  # (every match at one point: degenerate, the caller's to say)
         raise ValueError(f"{name}: {plain(sigma):.3g}{what} is more than 1/{MIN_SPAN_SIGMAS:g} of the extent of the "

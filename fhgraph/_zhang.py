@@ -83,8 +83,9 @@ def _one_pass(Fg: np.ndarray, Fe: np.ndarray, W: float, H: float, samples: int, 
     """Distances (2 * samples,) for correspondences exact under Fg (generator), checked with Fe.
 
     Each batch draws its candidates whole (the random numbers of the docstring of
-    :func:`zhang_distance`); only the visible ones are carried on (a pass of the Corridor example
-    took 9.5 ms per 20,000 samples with every candidate carried, 5.6 with these)."""
+    :func:`zhang_distance`); only the visible ones are carried on (a pass of 20,000 samples over
+    frames 0 and 4 of the Corridor took 7.95 ms with every candidate carried in (N, 3) stacks, 4.04
+    with these: the minimum of 6 interleaved runs)."""
     size = np.array([W, H])
     kept: list[np.ndarray] = []
     n_kept = 0

@@ -293,7 +293,8 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
                          "pixel coordinates, or sigma as the noise level in the matches' units (normalized "
                          "coordinates of a camera of focal length f px: sigma = 1 / f)")
     if not isinstance(sigma, str):
-        chk.check_noise_scale(x1, x2, sigma, what=" (the default 'auto' with labels given)" if default_sigma else "")
+        chk.check_noise_scale(x1, x2, sigma, what=" (the default 'auto' with labels given)" if default_sigma else "",
+                              extent=extent)
     opts: SolverOptions = as_options(options)
     if K is not None and (K1 is not None or K2 is not None):
         raise ValueError("K, K1, K2: give K (both views) or K1 and K2, not both")
@@ -342,11 +343,10 @@ def estimate(x1, x2, labels, *, method: str = "joint", sigma="auto", parameteriz
     return r
 
 
-#: 3 x the 99.99% chi-square bounds of a match's squared Sampson distance over sigma^2, by degrees of
-#: freedom; their inverse square roots (a residual is compared as res / sqrt(bound) > sigma: squaring
-#: res / sigma overflowed for a sigma of 1e-300)
-_GROSS = {d: 3.0 * chi2_quantile(0.9999, d) for d in (1, 2)}
-_GROSS_INV_ROOT = {d: 1.0 / math.sqrt(b) for d, b in _GROSS.items()}
+#: by degrees of freedom, 1 / sqrt of 3 x the 99.99% chi-square bound of a match's squared Sampson distance
+#: over sigma^2 (a residual is compared as res / sqrt(bound) > sigma: squaring res / sigma overflowed for a
+#: sigma of 1e-300)
+_GROSS_INV_ROOT = {d: 1.0 / math.sqrt(3.0 * chi2_quantile(0.9999, d)) for d in (1, 2)}
 
 
 def _warn_gross_outliers(r, keep) -> None:

@@ -423,13 +423,13 @@ def energy_labels(found, X1, x2n, Z, F_ok, sigma_n, chi2_2, A, e2, fit, min_poin
             inl = hypothesis_errors(H[None], pool.X1, pool.x2)[0] < pool.t
             ok = pool.log10_nfa(H, inl) <= limit
             if ok and taken.any():  # and, at the sequential search's bound, on what no larger plane explains
-                own = idx[~taken[idx]]
-                pool_x = search(own)
-                inl_x = hypothesis_errors(H[None], pool_x.X1, pool_x.x2)[0] < pool_x.t
-                ok = inl_x.sum() >= min_points and pool_x.log10_nfa(H, inl_x) <= bound
+                own = ~taken[idx]
+                inl_x = inl[own]
+                ok = inl_x.sum() >= min_points and search(idx[own]).log10_nfa(H, inl_x) <= bound
             if ok:
                 kept.append(k)
-                taken |= hypothesis_errors(Hs[k][None], X1, x2n)[0] < (t if t_taken is None else t_taken)
+                # the kept planes' errors were computed for the energy's data costs (data() above)
+                taken |= errors[id(Hs[k])][1] < (t if t_taken is None else t_taken)
             else:
                 labels[labels == k] = -1
         ids = kept

@@ -242,8 +242,9 @@ def detect_planes(x1, x2, *, sigma=1.0, F=None, min_points: int = 8, max_planes:
        planes and as many matches off them, 20 scenes per size: exactly 3 planes found in 16, 7 and 7
        of 20 scenes at N = 500, 2000 and 10^4 before, 16, 13 and 17 with this test; misclassified
        16.4, 22.0, 29.3% before, 13.4, 16.4, 16.0% with it. AdelaideRMF-H 5.42 -> 5.41%, the Corridor
-       photo pairs' planes unchanged. The test alone at the strict bound lost a distinct 25-match
-       plane of which 5 matches were also within a larger plane's tolerance.)
+       photo pairs' planes unchanged. At the strict bound this second test lost a distinct 25-match
+       plane: 9 of its matches are within a larger plane's tolerance, and on the rest its log10 NFA is
+       -1.58.)
 
     Args:
         x1, x2: (N, 2) pixel coordinates in views 1 and 2 (row i of one matches row i of the other;
